@@ -1,0 +1,106 @@
+//! Every numerical knob of a run, in one typed struct with reasoned defaults
+//! (PHYSICS.md gives the sources). Nothing is looked up by string.
+
+use crate::kernel::Kernel;
+use crate::rheology::VonMisesReturn;
+use serde::{Deserialize, Serialize};
+
+/// Monaghan (2000) / Gray et al. (2001) artificial stress against the tensile instability.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ArtificialStress {
+    /// ε of A_a = −ε σ̄_a^{ii}/ρ_a² (positive principal values only); 0.3 (Gray et al. 2001).
+    pub epsilon: f64,
+    /// Exponent n of f_ab = W(r_ab)/W(Δx); 4 (Monaghan 2000).
+    pub exponent: i32,
+}
+
+impl Default for ArtificialStress {
+    fn default() -> Self {
+        Self {
+            epsilon: 0.3,
+            exponent: 4,
+        }
+    }
+}
+
+/// XSPH velocity smoothing of the position update (Monaghan 1989).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Xsph {
+    /// ε of dx/dt = v + ε Σ_b (m_b/ρ̄_ab)(v_b − v_a) W_ab; 0.5 (Monaghan 1989).
+    pub epsilon: f64,
+}
+
+impl Default for Xsph {
+    fn default() -> Self {
+        Self { epsilon: 0.5 }
+    }
+}
+
+/// The numerical configuration of a run.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RunConfig {
+    /// Smoothing kernel (cubic spline by default).
+    pub kernel: Kernel,
+    /// Courant number C of every time-step criterion; 0.3 (PHYSICS.md).
+    pub courant: f64,
+    /// Artificial viscosity α (Monaghan 1992); 1.
+    pub av_alpha: f64,
+    /// Artificial viscosity β (Monaghan 1992); 2.
+    pub av_beta: f64,
+    /// Linear-consistency correction of the velocity gradient (Randles & Libersky 1996,
+    /// Schäfer et al. 2007); on, so that rotations and linear fields are exact.
+    pub velocity_gradient_correction: bool,
+    /// The correction falls back to the identity where |det M| is outside this range
+    /// (ill-conditioned M, e.g. a particle at a corner); [0.2, 5].
+    pub correction_det_range: (f64, f64),
+    /// Particles with fewer neighbours get no correction and no rate limits; 5.
+    pub min_neighbours: usize,
+    /// Artificial stress (off by default; on for the rubber-rings test).
+    pub artificial_stress: Option<ArtificialStress>,
+    /// XSPH (off by default).
+    pub xsph: Option<Xsph>,
+    /// Variable smoothing length, dh/dt = (h/3) div v (off by default: solids barely
+    /// change density; on where densities differ, e.g. a shock tube).
+    pub variable_h: bool,
+    /// Which von Mises return to apply.
+    pub von_mises_return: VonMisesReturn,
+    /// Rate-limit floors as fractions of the material's scales: density 0.01 ρ0, energy
+    /// 1e-3 u_iv, stress 1e-3 Y (PHYSICS.md).
+    pub density_floor: f64,
+    pub energy_floor: f64,
+    pub stress_floor: f64,
+    /// A step below this fraction of the first step's Courant dt ends the run; 1e-6.
+    pub dt_collapse_fraction: f64,
+    /// An upper bound on dt in seconds, if any.
+    pub max_dt: Option<f64>,
+    /// Re-sort particles by cell every this many steps, for cache locality; 0 = only at
+    /// start.
+    pub reorder_interval: u64,
+}
+
+impl Default for RunConfig {
+    fn default() -> Self {
+        Self {
+            kernel: Kernel::CubicSpline,
+            courant: 0.3,
+            av_alpha: 1.0,
+            av_beta: 2.0,
+            velocity_gradient_correction: true,
+            correction_det_range: (0.2, 5.0),
+            min_neighbours: 5,
+            artificial_stress: None,
+            xsph: None,
+            variable_h: false,
+            von_mises_return: VonMisesReturn::Radial,
+            density_floor: 0.01,
+            energy_floor: 1e-3,
+            stress_floor: 1e-3,
+            dt_collapse_fraction: 1e-6,
+            max_dt: None,
+            reorder_interval: 50,
+        }
+    }
+}

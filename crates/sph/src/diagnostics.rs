@@ -1,0 +1,56 @@
+//! Conservation diagnostics. Sums run in particle-index order, so they do not depend on the
+//! thread count.
+
+use crate::particles::Particles;
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+/// Global conserved quantities of a particle set (SI).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Diagnostics {
+    /// Σ m (kg).
+    pub mass: f64,
+    /// Σ m v (kg m/s).
+    pub momentum: [f64; 3],
+    /// Σ m x × v about the origin (kg m²/s).
+    pub angular_momentum: [f64; 3],
+    /// Σ m |v| (kg m/s): the scale against which momentum errors are judged.
+    pub momentum_scale: f64,
+    /// Σ ½ m v² (J).
+    pub kinetic_energy: f64,
+    /// Σ m u (J). The shear elastic energy is part of u (the energy equation books the work
+    /// of S on ε̇ into u), so it is reported here, not added again.
+    pub internal_energy: f64,
+    /// Kinetic plus internal energy (J).
+    pub total_energy: f64,
+}
+
+impl Diagnostics {
+    pub fn of(p: &Particles) -> Self {
+        let mut mass = 0.0;
+        let mut momentum = Vector3::zeros();
+        let mut angular = Vector3::zeros();
+        let mut scale = 0.0;
+        let mut kinetic = 0.0;
+        let mut internal = 0.0;
+        for i in 0..p.len() {
+            let m = p.mass[i];
+            let v = p.vel[i];
+            mass += m;
+            momentum += v * m;
+            angular += p.pos[i].cross(&v) * m;
+            scale += m * v.norm();
+            kinetic += 0.5 * m * v.norm_squared();
+            internal += m * p.energy[i];
+        }
+        Self {
+            mass,
+            momentum: momentum.into(),
+            angular_momentum: angular.into(),
+            momentum_scale: scale,
+            kinetic_energy: kinetic,
+            internal_energy: internal,
+            total_energy: kinetic + internal,
+        }
+    }
+}

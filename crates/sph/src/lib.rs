@@ -1,0 +1,33 @@
+//! `sph`: a pure 3D smoothed-particle-hydrodynamics solver for elastic-plastic solids and
+//! fluids, after Maindl et al. (2013), with the choices of the project's PHYSICS.md.
+//!
+//! Particles in, particles out: no I/O, no async. f64 and SI units throughout. Loops run
+//! in parallel with rayon in gather form, every reduction in a fixed order, so results are
+//! bit-identical for any thread count.
+
+pub mod artificial_stress;
+pub mod artificial_viscosity;
+pub mod config;
+pub mod diagnostics;
+pub mod domain;
+pub mod eos;
+pub mod error;
+pub mod kernel;
+pub mod lattice;
+pub mod material;
+pub mod neighbours;
+pub mod particles;
+pub mod rates;
+pub mod rheology;
+pub mod simulation;
+
+pub use config::{ArtificialStress, RunConfig, Xsph};
+pub use diagnostics::Diagnostics;
+pub use domain::{Domain, Periodic};
+pub use eos::Eos;
+pub use error::SphError;
+pub use kernel::Kernel;
+pub use material::Material;
+pub use particles::{ParticleInit, Particles};
+pub use rheology::Rheology;
+pub use simulation::{Progress, RunEnd, Simulation, StepInfo, StepLimit};

@@ -1,0 +1,242 @@
+//! The right-hand side: time derivatives of every evolved field (PHYSICS.md, "Equations").
+//!
+//! One evaluation is two passes:
+//! 1. per particle, per material range (dispatch outside the loop): EOS → P, c; the
+//!    signal speed c_sig = sqrt(c² + 4μ/(3ρ)); σ = −P I + S; the artificial-stress tensor;
+//! 2. one gather pass over neighbours (each particle sums over its own partners, in the
+//!    fixed order of the cell grid), accumulating continuity, the correction matrix M, the
+//!    velocity gradient, the work sum of the energy equation, momentum with artificial
+//!    viscosity, and XSPH; then per particle the corrected ∇v and the Hooke–Jaumann rate.
+//!
+//! All pair terms use ∇_a W_ab = ∇W(x_a − x_b, h_ab), exactly antisymmetric.
+
+use crate::artificial_stress;
+use crate::artificial_viscosity::pi_ab;
+use crate::config::RunConfig;
+use crate::domain::Domain;
+use crate::material::Material;
+use crate::neighbours::CellGrid;
+use crate::particles::Particles;
+use crate::rheology::hooke_jaumann::stress_rate;
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+use std::ops::Range;
+
+/// The time derivatives of one particle, and what the time-step criteria need.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct ParticleRate {
+    /// dx/dt: the velocity, plus the XSPH term where on.
+    pub dpos: Vector3<f64>,
+    /// dv/dt.
+    pub dvel: Vector3<f64>,
+    /// dρ/dt.
+    pub ddensity: f64,
+    /// du/dt.
+    pub denergy: f64,
+    /// dh/dt (zero unless variable h is on).
+    pub dh: f64,
+    /// dS/dt.
+    pub dstress: Matrix3<f64>,
+    /// The velocity gradient (∇v)^{αβ} = ∂v^α/∂x^β, corrected where the correction applies.
+    pub grad_v: Matrix3<f64>,
+    /// Number of neighbours.
+    pub neighbours: u32,
+    /// max_b |μ_ab| over approaching pairs (artificial viscosity), for the Courant limit.
+    pub max_av_mu: f64,
+    /// The signal speed c_sig of this particle.
+    pub signal_speed: f64,
+    /// Whether the linear-consistency correction was applied.
+    pub corrected: bool,
+}
+
+/// One full right-hand side, with the EOS results it used.
+#[derive(Clone, Debug, Default)]
+pub struct Rates {
+    pub particle: Vec<ParticleRate>,
+    pub pressure: Vec<f64>,
+    pub sound_speed: Vec<f64>,
+}
+
+/// Everything an evaluation reads besides the particles.
+pub struct Context<'a> {
+    pub materials: &'a [Material],
+    pub ranges: &'a [Range<usize>],
+    pub config: &'a RunConfig,
+    pub domain: &'a Domain,
+}
+
+/// Per-particle quantities of pass 1 that neighbours read in pass 2.
+struct PassOne {
+    pressure: Vec<f64>,
+    sound_speed: Vec<f64>,
+    signal_speed: Vec<f64>,
+    shear_modulus: Vec<f64>,
+    /// σ_a/ρ_a².
+    sigma_over_rho2: Vec<Matrix3<f64>>,
+    /// Artificial-stress tensors R_a, when on.
+    art_stress: Option<Vec<Matrix3<f64>>>,
+}
+
+fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
+    let n = p.len();
+    let mut pressure = vec![0.0; n];
+    let mut sound_speed = vec![0.0; n];
+    let mut shear_modulus = vec![0.0; n];
+    for (mat, range) in ctx.materials.iter().zip(ctx.ranges) {
+        let r = range.clone();
+        mat.eos.evaluate_range(
+            &p.density[r.clone()],
+            &p.energy[r.clone()],
+            &mut pressure[r.clone()],
+            &mut sound_speed[r.clone()],
+        );
+        let rheology = mat.rheology;
+        shear_modulus[r.clone()]
+            .par_iter_mut()
+            .zip(p.energy[r].par_iter())
+            .for_each(|(mu, &u)| *mu = rheology.shear_modulus(u));
+    }
+    let signal_speed: Vec<f64> = (0..n)
+        .into_par_iter()
+        .map(|a| (sound_speed[a].powi(2) + 4.0 * shear_modulus[a] / (3.0 * p.density[a])).sqrt())
+        .collect();
+    let sigma: Vec<Matrix3<f64>> = (0..n)
+        .into_par_iter()
+        .map(|a| p.stress[a] - Matrix3::identity() * pressure[a])
+        .collect();
+    let art_stress = ctx.config.artificial_stress.map(|cfg| {
+        (0..n)
+            .into_par_iter()
+            .map(|a| artificial_stress::tensor(&sigma[a], p.density[a], cfg.epsilon))
+            .collect()
+    });
+    let sigma_over_rho2 = sigma
+        .into_par_iter()
+        .enumerate()
+        .map(|(a, s)| s / (p.density[a] * p.density[a]))
+        .collect();
+    PassOne {
+        pressure,
+        sound_speed,
+        signal_speed,
+        shear_modulus,
+        sigma_over_rho2,
+        art_stress,
+    }
+}
+
+/// Evaluates every time derivative of `p` on the cell grid `grid` (built on `p.pos`, `p.h`).
+pub fn evaluate(p: &Particles, grid: &CellGrid, ctx: &Context) -> Rates {
+    let one = pass_one(p, ctx);
+    let cfg = ctx.config;
+    let kernel = cfg.kernel;
+    let (alpha, beta) = (cfg.av_alpha, cfg.av_beta);
+    let art = cfg
+        .artificial_stress
+        .map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
+    let xsph_eps = cfg.xsph.map(|x| x.epsilon);
+    let particle = (0..p.len())
+        .into_par_iter()
+        .map(|a| {
+            let va = p.vel[a];
+            let rho_a = p.density[a];
+            let sa = one.sigma_over_rho2[a];
+            let ca = one.signal_speed[a];
+            let mut ddensity = 0.0;
+            let mut m_corr = Matrix3::zeros();
+            let mut g = Matrix3::zeros();
+            let mut work = Matrix3::zeros();
+            let mut acc = Vector3::zeros();
+            let mut du_av = 0.0;
+            let mut xsph = Vector3::zeros();
+            let mut count = 0u32;
+            let mut max_av_mu: f64 = 0.0;
+            grid.for_each_neighbour(a, &p.pos, &p.h, |b, x_ab, r, h_ab| {
+                let grad = kernel.gradient(&x_ab, r, h_ab);
+                let mb = p.mass[b];
+                let rho_b = p.density[b];
+                let v_ab = va - p.vel[b];
+                let v_dot_grad = v_ab.dot(&grad);
+                ddensity += mb * v_dot_grad;
+                let vol_b = mb / rho_b;
+                m_corr -= x_ab * grad.transpose() * vol_b;
+                g -= v_ab * grad.transpose() * vol_b;
+                work -= v_ab * grad.transpose() * mb;
+                let rho_mean = 0.5 * (rho_a + rho_b);
+                let (pi, av_mu) = pi_ab(
+                    v_ab.dot(&x_ab),
+                    r,
+                    h_ab,
+                    0.5 * (ca + one.signal_speed[b]),
+                    rho_mean,
+                    alpha,
+                    beta,
+                );
+                max_av_mu = max_av_mu.max(av_mu.abs());
+                let mut t = sa + one.sigma_over_rho2[b];
+                if pi != 0.0 {
+                    for k in 0..3 {
+                        t[(k, k)] -= pi;
+                    }
+                    du_av += 0.5 * mb * pi * v_dot_grad;
+                }
+                if let (Some((cfg_as, w_dx)), Some(rs)) = (art, one.art_stress.as_ref()) {
+                    let f = kernel.shape(r / h_ab) / w_dx;
+                    t += (rs[a] + rs[b]) * f.powi(cfg_as.exponent);
+                }
+                acc += t * grad * mb;
+                if xsph_eps.is_some() {
+                    xsph -= v_ab * (mb / rho_mean * kernel.w(r, h_ab));
+                }
+                count += 1;
+            });
+            let mut corrected = false;
+            let mut grad_v = g;
+            if cfg.velocity_gradient_correction && count as usize >= cfg.min_neighbours {
+                let det = m_corr.determinant().abs();
+                let (lo, hi) = cfg.correction_det_range;
+                if det >= lo && det <= hi {
+                    if let Some(c) = m_corr.try_inverse() {
+                        grad_v = g * c;
+                        corrected = true;
+                    }
+                }
+            }
+            let mu = one.shear_modulus[a];
+            let dstress = if mu > 0.0 {
+                stress_rate(&grad_v, &p.stress[a], mu)
+            } else {
+                Matrix3::zeros()
+            };
+            let sigma = sa * (rho_a * rho_a);
+            let denergy = sigma.component_mul(&work).sum() / (rho_a * rho_a) + du_av;
+            let dh = if cfg.variable_h {
+                -p.h[a] * ddensity / (3.0 * rho_a)
+            } else {
+                0.0
+            };
+            let dpos = match xsph_eps {
+                Some(eps) => va + xsph * eps,
+                None => va,
+            };
+            ParticleRate {
+                dpos,
+                dvel: acc,
+                ddensity,
+                denergy,
+                dh,
+                dstress,
+                grad_v,
+                neighbours: count,
+                max_av_mu,
+                signal_speed: ca,
+                corrected,
+            }
+        })
+        .collect();
+    Rates {
+        particle,
+        pressure: one.pressure,
+        sound_speed: one.sound_speed,
+    }
+}

@@ -1,0 +1,85 @@
+//! Rheology: how the deviatoric stress S responds to deformation.
+//!
+//! Hooke's law with the Jaumann rate ([`hooke_jaumann`]) for every material with a shear
+//! modulus, and the von Mises yield limit ([`von_mises`]) for plastic ones.
+
+pub mod hooke_jaumann;
+pub mod von_mises;
+
+use serde::{Deserialize, Serialize};
+
+pub use von_mises::VonMisesReturn;
+
+/// A material's rheology, tagged by `model` in material files.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "model", rename_all = "snake_case")]
+pub enum Rheology {
+    /// No deviatoric stress: an inviscid fluid (gases, melts, strengthless bodies).
+    Fluid,
+    /// Hooke's law without a yield limit.
+    Elastic {
+        /// Shear modulus μ (Pa).
+        shear_modulus: f64,
+    },
+    /// Hooke's law limited by the von Mises criterion, with thermal softening.
+    VonMises {
+        /// Shear modulus μ (Pa).
+        shear_modulus: f64,
+        /// Yield stress Y (Pa) of the cold material.
+        yield_stress: f64,
+        /// Melt energy u_melt (J/kg): Y ← Y (1 − u/u_melt), and S = 0 for u ≥ u_melt.
+        /// None means no thermal softening.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        melt_energy: Option<f64>,
+    },
+}
+
+impl Rheology {
+    /// The shear modulus at specific energy `u` (zero for fluids and for molten material).
+    #[inline]
+    pub fn shear_modulus(&self, u: f64) -> f64 {
+        match *self {
+            Rheology::Fluid => 0.0,
+            Rheology::Elastic { shear_modulus } => shear_modulus,
+            Rheology::VonMises {
+                shear_modulus,
+                melt_energy,
+                ..
+            } => match melt_energy {
+                Some(u_melt) if u >= u_melt => 0.0,
+                _ => shear_modulus,
+            },
+        }
+    }
+
+    /// The cold shear modulus, for the intact longitudinal sound speed.
+    pub fn cold_shear_modulus(&self) -> f64 {
+        self.shear_modulus(f64::NEG_INFINITY)
+    }
+
+    /// The yield stress at specific energy `u` after thermal softening; None for no limit.
+    #[inline]
+    pub fn yield_stress(&self, u: f64) -> Option<f64> {
+        match *self {
+            Rheology::Fluid | Rheology::Elastic { .. } => None,
+            Rheology::VonMises {
+                yield_stress,
+                melt_energy,
+                ..
+            } => Some(match melt_energy {
+                Some(u_melt) => yield_stress * (1.0 - u / u_melt).clamp(0.0, 1.0),
+                None => yield_stress,
+            }),
+        }
+    }
+
+    /// The stress scale of the rate limit on S (PHYSICS.md: floor 1e-3 Y); elastic
+    /// materials without Y use their shear modulus times 1e-4 as a strain-like scale.
+    pub fn stress_scale(&self) -> Option<f64> {
+        match *self {
+            Rheology::Fluid => None,
+            Rheology::Elastic { shear_modulus } => Some(1e-4 * shear_modulus),
+            Rheology::VonMises { yield_stress, .. } => Some(yield_stress),
+        }
+    }
+}

@@ -1,0 +1,502 @@
+//! The simulation: particles, materials, configuration, and the time integrator.
+
+use crate::config::RunConfig;
+use crate::diagnostics::Diagnostics;
+use crate::domain::Domain;
+use crate::error::SphError;
+use crate::material::Material;
+use crate::neighbours::CellGrid;
+use crate::particles::Particles;
+use crate::rates::{evaluate, Context, Rates};
+use crate::rheology::von_mises;
+use rayon::prelude::*;
+use std::ops::{ControlFlow, Range};
+
+/// What limited a time step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StepLimit {
+    Courant,
+    Acceleration,
+    Density,
+    Energy,
+    Stress,
+    MaxDt,
+    EndTime,
+}
+
+impl StepLimit {
+    pub fn name(self) -> &'static str {
+        match self {
+            StepLimit::Courant => "courant",
+            StepLimit::Acceleration => "acceleration",
+            StepLimit::Density => "density rate",
+            StepLimit::Energy => "energy rate",
+            StepLimit::Stress => "stress rate",
+            StepLimit::MaxDt => "max_dt",
+            StepLimit::EndTime => "end time",
+        }
+    }
+}
+
+/// The outcome of one step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StepInfo {
+    pub dt: f64,
+    pub limit: StepLimit,
+    /// Index (not id) of the particle that set dt, where one did.
+    pub limiting_particle: Option<usize>,
+    /// Mean number of neighbours at the start of the step.
+    pub neighbours_mean: f64,
+}
+
+/// Progress reported to a run's observer after every step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Progress {
+    pub time: f64,
+    pub t_end: f64,
+    pub steps: u64,
+    pub step: StepInfo,
+}
+
+/// How a call to [`Simulation::run`] ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum RunEnd {
+    /// t_end was reached.
+    Reached,
+    /// The observer asked to stop.
+    Stopped,
+}
+
+/// An SPH simulation of elastic-plastic solids and fluids.
+///
+/// Integration is Heun's predictor–corrector (second order, two evaluations per step):
+/// y* = yₙ + dt f(yₙ), yₙ₊₁ = yₙ + dt/2 (f(yₙ) + f(y*)), with dt from the criteria at yₙ.
+/// After each stage the yield limit is applied to S and positions are wrapped into a
+/// periodic box.
+pub struct Simulation {
+    particles: Particles,
+    materials: Vec<Material>,
+    ranges: Vec<Range<usize>>,
+    config: RunConfig,
+    domain: Domain,
+    time: f64,
+    steps: u64,
+    first_courant_dt: Option<f64>,
+    start: Particles,
+}
+
+impl Simulation {
+    /// Takes ownership of `particles`, sorts them by material (each a contiguous range) and
+    /// by cell inside a range.
+    pub fn new(
+        particles: Particles,
+        materials: Vec<Material>,
+        config: RunConfig,
+        domain: Domain,
+    ) -> Result<Self, SphError> {
+        validate(&particles, &materials, &config)?;
+        let mut sim = Self {
+            particles,
+            ranges: Vec::new(),
+            materials,
+            config,
+            domain,
+            time: 0.0,
+            steps: 0,
+            first_courant_dt: None,
+            start: Particles::default(),
+        };
+        for x in sim.particles.pos.iter_mut() {
+            domain.wrap(x);
+        }
+        sim.reorder()?;
+        Ok(sim)
+    }
+
+    pub fn particles(&self) -> &Particles {
+        &self.particles
+    }
+
+    /// Mutable access for set-up and kinematic tests (prescribed velocity fields).
+    pub fn particles_mut(&mut self) -> &mut Particles {
+        &mut self.particles
+    }
+
+    pub fn materials(&self) -> &[Material] {
+        &self.materials
+    }
+
+    /// The index range of each material, by material index.
+    pub fn material_ranges(&self) -> &[Range<usize>] {
+        &self.ranges
+    }
+
+    pub fn config(&self) -> &RunConfig {
+        &self.config
+    }
+
+    pub fn domain(&self) -> &Domain {
+        &self.domain
+    }
+
+    pub fn time(&self) -> f64 {
+        self.time
+    }
+
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    pub fn diagnostics(&self) -> Diagnostics {
+        Diagnostics::of(&self.particles)
+    }
+
+    /// One right-hand side of the current state.
+    pub fn rates(&self) -> Result<Rates, SphError> {
+        let grid = CellGrid::new(&self.particles.pos, &self.particles.h, &self.domain)?;
+        Ok(self.rates_on(&self.particles, &grid))
+    }
+
+    fn rates_on(&self, p: &Particles, grid: &CellGrid) -> Rates {
+        let ctx = Context {
+            materials: &self.materials,
+            ranges: &self.ranges,
+            config: &self.config,
+            domain: &self.domain,
+        };
+        evaluate(p, grid, &ctx)
+    }
+
+    /// Sorts particles by material, and by cell inside each material range.
+    fn reorder(&mut self) -> Result<(), SphError> {
+        let grid = CellGrid::new(&self.particles.pos, &self.particles.h, &self.domain)?;
+        let mut buckets: Vec<Vec<usize>> = vec![Vec::new(); self.materials.len()];
+        for &i in grid.cell_order() {
+            buckets[self.particles.material[i as usize] as usize].push(i as usize);
+        }
+        let mut order = Vec::with_capacity(self.particles.len());
+        self.ranges.clear();
+        for b in buckets {
+            let start = order.len();
+            order.extend(b);
+            self.ranges.push(start..order.len());
+        }
+        self.particles.permute(&order);
+        Ok(())
+    }
+
+    /// Advances by one step of at most `dt_max` seconds.
+    ///
+    /// Stages, in order: build the cell grid; evaluate f(yₙ); choose dt; predict
+    /// y* = yₙ + dt f(yₙ), apply yield and wrap; check y* is finite; rebuild the grid and
+    /// evaluate f(y*); correct yₙ₊₁ = yₙ + dt/2 (f(yₙ) + f(y*)), apply yield and wrap; check
+    /// finiteness; reorder by cell every `reorder_interval` steps.
+    pub fn step(&mut self, dt_max: f64) -> Result<StepInfo, SphError> {
+        let grid = CellGrid::new(&self.particles.pos, &self.particles.h, &self.domain)?;
+        let r0 = self.rates_on(&self.particles, &grid);
+        let mut info = self.time_step(&r0)?;
+        if dt_max < info.dt {
+            info.dt = dt_max;
+            info.limit = StepLimit::EndTime;
+            info.limiting_particle = None;
+        }
+        let dt = info.dt;
+        self.start.clone_from(&self.particles);
+        advance(&mut self.particles, &self.start, &r0, None, dt);
+        self.finish_stage(self.time + dt)?;
+        let grid = CellGrid::new(&self.particles.pos, &self.particles.h, &self.domain)?;
+        let r1 = self.rates_on(&self.particles, &grid);
+        advance(&mut self.particles, &self.start, &r0, Some(&r1), dt);
+        self.time += dt;
+        self.steps += 1;
+        self.finish_stage(self.time)?;
+        if self.config.reorder_interval > 0 && self.steps % self.config.reorder_interval == 0 {
+            self.reorder()?;
+        }
+        Ok(info)
+    }
+
+    /// Runs until `t_end`, calling `observer` after every step; the observer may stop the run.
+    pub fn run(
+        &mut self,
+        t_end: f64,
+        mut observer: impl FnMut(&Progress) -> ControlFlow<()>,
+    ) -> Result<RunEnd, SphError> {
+        while self.time < t_end {
+            let step = self.step(t_end - self.time)?;
+            if step.limit == StepLimit::EndTime {
+                self.time = t_end;
+            }
+            let progress = Progress {
+                time: self.time,
+                t_end,
+                steps: self.steps,
+                step,
+            };
+            if observer(&progress).is_break() {
+                return Ok(RunEnd::Stopped);
+            }
+        }
+        Ok(RunEnd::Reached)
+    }
+
+    /// Yield limit, periodic wrap and the finiteness check after a stage.
+    fn finish_stage(&mut self, time: f64) -> Result<(), SphError> {
+        let mode = self.config.von_mises_return;
+        for (mat, range) in self.materials.iter().zip(&self.ranges) {
+            let rheology = mat.rheology;
+            let r = range.clone();
+            self.particles.stress[r.clone()]
+                .par_iter_mut()
+                .zip(self.particles.energy[r].par_iter())
+                .for_each(|(s, &u)| {
+                    if rheology.shear_modulus(u) == 0.0 {
+                        *s = nalgebra::Matrix3::zeros();
+                    } else if let Some(y) = rheology.yield_stress(u) {
+                        *s = von_mises::limit(s, y, mode);
+                    }
+                });
+        }
+        let domain = self.domain;
+        self.particles
+            .pos
+            .par_iter_mut()
+            .for_each(|x| domain.wrap(x));
+        check_finite(&self.particles, time)
+    }
+
+    /// dt from PHYSICS.md "Time integration": the minimum over particles of the Courant
+    /// limit C h/(c_sig + 1.2(α c_sig + β max μ_ab)), the acceleration limit C sqrt(h/|a|),
+    /// and for particles with enough neighbours the rate limits C (|q| + floor)/|dq/dt| on
+    /// ρ, u and each component of S.
+    fn time_step(&mut self, rates: &Rates) -> Result<StepInfo, SphError> {
+        let cfg = &self.config;
+        let c = cfg.courant;
+        let p = &self.particles;
+        let mut best = (f64::INFINITY, usize::MAX, StepLimit::Courant);
+        let mut courant_min = f64::INFINITY;
+        let mut neighbours_total = 0u64;
+        for (mat, range) in self.materials.iter().zip(&self.ranges) {
+            let rho_floor = mat.eos.reference_density().map(|r| cfg.density_floor * r);
+            let u_floor = mat.eos.energy_scale().map(|e| cfg.energy_floor * e);
+            let s_floor = mat.rheology.stress_scale().map(|s| cfg.stress_floor * s);
+            let local = range
+                .clone()
+                .into_par_iter()
+                .map(|a| {
+                    let r = &rates.particle[a];
+                    let h = p.h[a];
+                    let cs = r.signal_speed;
+                    let courant =
+                        c * h / (cs + 1.2 * (cfg.av_alpha * cs + cfg.av_beta * r.max_av_mu));
+                    let mut best = (courant, a, StepLimit::Courant);
+                    let mut consider = |dt: f64, limit: StepLimit| {
+                        if dt < best.0 {
+                            best = (dt, a, limit);
+                        }
+                    };
+                    let acc = r.dvel.norm();
+                    if acc > 0.0 {
+                        consider(c * (h / acc).sqrt(), StepLimit::Acceleration);
+                    }
+                    if r.neighbours as usize >= cfg.min_neighbours {
+                        let rate = |q: f64, dq: f64, floor: f64| {
+                            if dq != 0.0 {
+                                c * (q.abs() + floor) / dq.abs()
+                            } else {
+                                f64::INFINITY
+                            }
+                        };
+                        if let Some(f) = rho_floor {
+                            consider(rate(p.density[a], r.ddensity, f), StepLimit::Density);
+                        }
+                        if let Some(f) = u_floor {
+                            consider(rate(p.energy[a], r.denergy, f), StepLimit::Energy);
+                        }
+                        if let Some(f) = s_floor {
+                            let s = &p.stress[a];
+                            for k in 0..9 {
+                                consider(rate(s[k], r.dstress[k], f), StepLimit::Stress);
+                            }
+                        }
+                    }
+                    (best, courant, r.neighbours as u64)
+                })
+                .reduce(
+                    || {
+                        (
+                            (f64::INFINITY, usize::MAX, StepLimit::Courant),
+                            f64::INFINITY,
+                            0,
+                        )
+                    },
+                    |x, y| {
+                        let best = if (y.0 .0, y.0 .1) < (x.0 .0, x.0 .1) {
+                            y.0
+                        } else {
+                            x.0
+                        };
+                        (best, x.1.min(y.1), x.2 + y.2)
+                    },
+                );
+            if (local.0 .0, local.0 .1) < (best.0, best.1) {
+                best = local.0;
+            }
+            courant_min = courant_min.min(local.1);
+            neighbours_total += local.2;
+        }
+        let mut info = StepInfo {
+            dt: best.0,
+            limit: best.2,
+            limiting_particle: (best.1 != usize::MAX).then_some(best.1),
+            neighbours_mean: neighbours_total as f64 / p.len().max(1) as f64,
+        };
+        if let Some(max_dt) = cfg.max_dt {
+            if max_dt < info.dt {
+                info.dt = max_dt;
+                info.limit = StepLimit::MaxDt;
+                info.limiting_particle = None;
+            }
+        }
+        let first = *self.first_courant_dt.get_or_insert(courant_min);
+        if !(info.dt >= cfg.dt_collapse_fraction * first) {
+            let a = info.limiting_particle.unwrap_or(0);
+            return Err(SphError::TimeStepCollapse {
+                dt: info.dt,
+                first_dt: first,
+                fraction: cfg.dt_collapse_fraction,
+                particle_id: p.id.get(a).copied().unwrap_or(0),
+                criterion: info.limit.name(),
+                time: self.time,
+            });
+        }
+        Ok(info)
+    }
+}
+
+/// y = y₀ + dt r₀ (predictor) or y = y₀ + dt/2 (r₀ + r₁) (corrector).
+fn advance(p: &mut Particles, y0: &Particles, r0: &Rates, r1: Option<&Rates>, dt: f64) {
+    let rate = |a: usize| match r1 {
+        None => (r0.particle[a], dt),
+        Some(r1) => {
+            let (x, y) = (&r0.particle[a], &r1.particle[a]);
+            let mut m = *x;
+            m.dpos += y.dpos;
+            m.dvel += y.dvel;
+            m.ddensity += y.ddensity;
+            m.denergy += y.denergy;
+            m.dh += y.dh;
+            m.dstress += y.dstress;
+            (m, 0.5 * dt)
+        }
+    };
+    let Particles {
+        pos,
+        vel,
+        density,
+        energy,
+        h,
+        stress,
+        ..
+    } = p;
+    pos.par_iter_mut()
+        .zip(vel.par_iter_mut())
+        .zip(density.par_iter_mut())
+        .zip(energy.par_iter_mut())
+        .zip(h.par_iter_mut())
+        .zip(stress.par_iter_mut())
+        .enumerate()
+        .for_each(|(a, (((((x, v), rho), u), h), s))| {
+            let (r, f) = rate(a);
+            *x = y0.pos[a] + r.dpos * f;
+            *v = y0.vel[a] + r.dvel * f;
+            *rho = y0.density[a] + r.ddensity * f;
+            *u = y0.energy[a] + r.denergy * f;
+            *h = y0.h[a] + r.dh * f;
+            *s = y0.stress[a] + r.dstress * f;
+        });
+}
+
+/// The first particle (lowest index) with a non-finite evolved field, as an error.
+fn check_finite(p: &Particles, time: f64) -> Result<(), SphError> {
+    let bad = (0..p.len()).into_par_iter().find_first(|&a| {
+        !(p.pos[a].iter().all(|x| x.is_finite())
+            && p.vel[a].iter().all(|x| x.is_finite())
+            && p.density[a].is_finite()
+            && p.energy[a].is_finite()
+            && p.h[a].is_finite()
+            && p.stress[a].iter().all(|x| x.is_finite()))
+    });
+    let Some(a) = bad else { return Ok(()) };
+    let first_bad = |v: &[f64]| v.iter().copied().find(|x| !x.is_finite());
+    let fields: [(&'static str, Option<f64>); 6] = [
+        ("position", first_bad(p.pos[a].as_slice())),
+        ("velocity", first_bad(p.vel[a].as_slice())),
+        ("density", first_bad(&[p.density[a]])),
+        ("energy", first_bad(&[p.energy[a]])),
+        ("smoothing length", first_bad(&[p.h[a]])),
+        ("stress", first_bad(p.stress[a].as_slice())),
+    ];
+    let (field, value) = fields
+        .into_iter()
+        .find_map(|(f, v)| v.map(|v| (f, v)))
+        .unwrap_or(("state", f64::NAN));
+    Err(SphError::NonFinite {
+        particle_id: p.id[a],
+        field,
+        value,
+        time,
+    })
+}
+
+fn validate(p: &Particles, materials: &[Material], config: &RunConfig) -> Result<(), SphError> {
+    let n = p.len();
+    let lens = [
+        p.vel.len(),
+        p.mass.len(),
+        p.density.len(),
+        p.energy.len(),
+        p.h.len(),
+        p.stress.len(),
+        p.material.len(),
+        p.body.len(),
+        p.id.len(),
+    ];
+    if lens.iter().any(|&l| l != n) {
+        return Err(SphError::InvalidSetup(
+            "particle fields have different lengths".into(),
+        ));
+    }
+    if materials.len() > u16::MAX as usize {
+        return Err(SphError::InvalidSetup("too many materials".into()));
+    }
+    for a in 0..n {
+        let m = p.material[a] as usize;
+        if m >= materials.len() {
+            return Err(SphError::InvalidSetup(format!(
+                "particle {} has material index {m}, but only {} materials are given",
+                p.id[a],
+                materials.len()
+            )));
+        }
+        if !(p.mass[a] > 0.0 && p.mass[a].is_finite()) {
+            return Err(SphError::InvalidSetup(format!(
+                "particle {}: mass must be positive and finite, got {}",
+                p.id[a], p.mass[a]
+            )));
+        }
+        if !(p.density[a] > 0.0 && p.density[a].is_finite()) {
+            return Err(SphError::InvalidSetup(format!(
+                "particle {}: density must be positive and finite, got {}",
+                p.id[a], p.density[a]
+            )));
+        }
+    }
+    if !(config.courant > 0.0 && config.courant <= 1.0) {
+        return Err(SphError::InvalidSetup(format!(
+            "courant must be in (0, 1], got {}",
+            config.courant
+        )));
+    }
+    check_finite(p, 0.0)
+}
