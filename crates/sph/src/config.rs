@@ -53,9 +53,12 @@ pub struct RunConfig {
     /// Linear-consistency correction of the velocity gradient (Randles & Libersky 1996,
     /// Schäfer et al. 2007); on, so that rotations and linear fields are exact.
     pub velocity_gradient_correction: bool,
-    /// The correction falls back to the identity where |det M| is outside this range
-    /// (ill-conditioned M, e.g. a particle at a corner); [0.2, 5].
-    pub correction_det_range: (f64, f64),
+    /// The correction falls back to C = I where M is ill-conditioned: where its Frobenius
+    /// condition number ‖M‖ ‖M⁻¹‖ exceeds this bound (≥ the 2-norm condition number, at most
+    /// 3× it); 100. PHYSICS.md's example criterion |det M| ∈ [0.2, 5] is not used: on the
+    /// free surface of a lattice sphere det M is 0.06–0.1 while M is well conditioned
+    /// (κ ≈ 1.6), and the correction is exactly what such particles need.
+    pub correction_max_condition: f64,
     /// Particles with fewer neighbours get no correction and no rate limits; 5.
     pub min_neighbours: usize,
     /// Artificial stress (off by default; on for the rubber-rings test).
@@ -89,7 +92,7 @@ impl Default for RunConfig {
             av_alpha: 1.0,
             av_beta: 2.0,
             velocity_gradient_correction: true,
-            correction_det_range: (0.2, 5.0),
+            correction_max_condition: 100.0,
             min_neighbours: 5,
             artificial_stress: None,
             xsph: None,

@@ -193,10 +193,8 @@ pub fn evaluate(p: &Particles, grid: &CellGrid, ctx: &Context) -> Rates {
             let mut corrected = false;
             let mut grad_v = g;
             if cfg.velocity_gradient_correction && count as usize >= cfg.min_neighbours {
-                let det = m_corr.determinant().abs();
-                let (lo, hi) = cfg.correction_det_range;
-                if det >= lo && det <= hi {
-                    if let Some(c) = m_corr.try_inverse() {
+                if let Some(c) = m_corr.try_inverse() {
+                    if m_corr.norm() * c.norm() <= cfg.correction_max_condition {
                         grad_v = g * c;
                         corrected = true;
                     }

@@ -74,3 +74,67 @@ impl Kernel {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::f64::consts::PI;
+
+    const KERNELS: [Kernel; 2] = [Kernel::CubicSpline, Kernel::WendlandC2];
+
+    /// ∫ W dV = ∫₀^{2h} 4π r² W dr = 1. Composite Simpson with 20 000 intervals on a
+    /// piecewise polynomial integrates to ~1e-15; 1e-12 leaves room for summation.
+    #[test]
+    fn kernels_are_normalised() {
+        for k in KERNELS {
+            for h in [0.3, 1.0, 7.5] {
+                let n = 20_000;
+                let dr = 2.0 * h / n as f64;
+                let f = |r: f64| 4.0 * PI * r * r * k.w(r, h);
+                let mut s = f(0.0) + f(2.0 * h);
+                for i in 1..n {
+                    s += if i % 2 == 1 { 4.0 } else { 2.0 } * f(i as f64 * dr);
+                }
+                let integral = s * dr / 3.0;
+                assert!(
+                    (integral - 1.0).abs() < 1e-12,
+                    "{k:?} h={h}: ∫W dV = {integral}"
+                );
+            }
+        }
+    }
+
+    /// dW/dr matches a central difference of W; the error of a central difference with step
+    /// δ is O(δ² W'''), below 1e-7 relative to max|W'| for δ = 1e-5 h.
+    #[test]
+    fn gradient_is_the_derivative_of_the_kernel() {
+        for k in KERNELS {
+            let h = 0.7;
+            let scale = (0..400)
+                .map(|i| k.dw_dr(i as f64 * 0.005 * h, h).abs())
+                .fold(0.0, f64::max);
+            for i in 1..400 {
+                let r = i as f64 * 0.005 * h;
+                let d = 1e-5 * h;
+                let numeric = (k.w(r + d, h) - k.w(r - d, h)) / (2.0 * d);
+                assert!(
+                    (numeric - k.dw_dr(r, h)).abs() < 1e-7 * scale,
+                    "{k:?} r/h={}",
+                    r / h
+                );
+            }
+            assert_eq!(k.w(2.0 * h, h), 0.0);
+            assert_eq!(k.dw_dr(2.0 * h, h), 0.0);
+        }
+    }
+
+    /// ∇_a W(x_ab) = −∇_b W(x_ba), bit for bit: the basis of exact momentum conservation.
+    #[test]
+    fn gradient_is_antisymmetric() {
+        let x = Vector3::new(0.3, -0.41, 0.77);
+        for k in KERNELS {
+            let r = x.norm();
+            assert_eq!(k.gradient(&x, r, 0.9), -k.gradient(&(-x), r, 0.9));
+        }
+    }
+}

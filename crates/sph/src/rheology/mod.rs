@@ -73,12 +73,13 @@ impl Rheology {
         }
     }
 
-    /// The stress scale of the rate limit on S (PHYSICS.md: floor 1e-3 Y); elastic
-    /// materials without Y use their shear modulus times 1e-4 as a strain-like scale.
+    /// The stress scale of the rate limit on S (PHYSICS.md: floor 1e-3 Y). Elastic
+    /// materials have no Y; they use the stress of 1% shear strain, 0.01 μ, a yield-like
+    /// scale (basalt's Y/μ is 0.15, ice's 0.36).
     pub fn stress_scale(&self) -> Option<f64> {
         match *self {
             Rheology::Fluid => None,
-            Rheology::Elastic { shear_modulus } => Some(1e-4 * shear_modulus),
+            Rheology::Elastic { shear_modulus } => Some(0.01 * shear_modulus),
             Rheology::VonMises { yield_stress, .. } => Some(yield_stress),
         }
     }

@@ -40,3 +40,42 @@ pub fn limit(s: &Matrix3<f64>, y: f64, mode: VonMisesReturn) -> Matrix3<f64> {
     };
     s * f
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample(k: u32) -> Matrix3<f64> {
+        let f =
+            |i: u32| ((i as f64 * 12.9898 + k as f64 * 78.233).sin() * 43758.5453).fract() - 0.5;
+        let m = Matrix3::from_fn(|i, j| f((i * 3 + j) as u32) * 1e9);
+        let m = (m + m.transpose()) * 0.5;
+        m - Matrix3::identity() * (m.trace() / 3.0)
+    }
+
+    /// Beyond yield the radial return lands on the yield surface (to rounding, 1e-14) and
+    /// the seed's squared factor lands inside it; below yield S is returned bit for bit.
+    #[test]
+    fn return_respects_the_yield_surface() {
+        for k in 0..200 {
+            let s = sample(k);
+            let eq = equivalent_stress(&s);
+            for y in [0.1 * eq, 0.5 * eq, 0.999 * eq] {
+                let radial = equivalent_stress(&limit(&s, y, VonMisesReturn::Radial));
+                assert!(
+                    (radial - y).abs() <= 1e-14 * y,
+                    "radial: {radial} vs Y = {y}"
+                );
+                let squared = equivalent_stress(&limit(&s, y, VonMisesReturn::SeedSquared));
+                assert!(
+                    squared < y,
+                    "squared factor over-relaxes inside the surface"
+                );
+            }
+            for y in [eq * 1.000001, 2.0 * eq] {
+                assert_eq!(limit(&s, y, VonMisesReturn::Radial), s);
+                assert_eq!(limit(&s, y, VonMisesReturn::SeedSquared), s);
+            }
+        }
+    }
+}

@@ -17,3 +17,38 @@ pub fn basalt() -> Material {
 pub fn ice() -> Material {
     material("ice")
 }
+
+/// An elastic (no yield) copy of a library material: for tests of the elastic response.
+pub fn elastic(m: Material) -> Material {
+    let shear_modulus = m.rheology.cold_shear_modulus();
+    Material {
+        rheology: sph::Rheology::Elastic { shear_modulus },
+        ..m
+    }
+}
+
+/// A uniform sphere at rest on the simple cubic lattice, h = 1.2 Δx, at the material's ρ0.
+pub fn sphere(
+    p: &mut sph::Particles,
+    centre: nalgebra::Vector3<f64>,
+    radius: f64,
+    dx: f64,
+    material: &Material,
+    index: u16,
+) {
+    let rho0 = material.eos.reference_density().expect("a solid has ρ0");
+    let points = sph::lattice::sphere_points(centre, radius, dx);
+    sph::lattice::push_uniform(
+        p,
+        &points,
+        &sph::lattice::Uniform {
+            dx,
+            h_over_dx: sph::Kernel::CubicSpline.h_over_dx(),
+            density: rho0,
+            energy: 0.0,
+            velocity: nalgebra::Vector3::zeros(),
+            material: index,
+            body: index as u32,
+        },
+    );
+}

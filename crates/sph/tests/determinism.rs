@@ -1,0 +1,58 @@
+//! One thread and two threads give bit-identical results: every loop is a gather over a
+//! fixed neighbour order and every reduction runs in a fixed order.
+
+mod common;
+
+use nalgebra::Vector3;
+use sph::{Domain, Particles, RunConfig, Simulation};
+
+fn collide(threads: usize) -> (Vec<u64>, f64) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let basalt = common::basalt();
+        let ice = common::ice();
+        let mut p = Particles::default();
+        common::sphere(&mut p, Vector3::zeros(), 0.5, 0.1, &basalt, 0);
+        let n0 = p.len();
+        common::sphere(&mut p, Vector3::new(0.75, 0.3, 0.0), 0.25, 0.1, &ice, 1);
+        for v in p.vel.iter_mut().skip(n0) {
+            *v = Vector3::new(-300.0, 0.0, 0.0);
+        }
+        let config = RunConfig {
+            reorder_interval: 4,
+            ..RunConfig::default()
+        };
+        let mut sim = Simulation::new(p, vec![basalt, ice], config, Domain::open()).unwrap();
+        for _ in 0..30 {
+            sim.step(f64::INFINITY).unwrap();
+        }
+        (bits(sim.particles()), sim.time())
+    })
+}
+
+fn bits(p: &Particles) -> Vec<u64> {
+    let mut out = Vec::new();
+    for i in 0..p.len() {
+        out.extend(
+            p.pos[i]
+                .iter()
+                .chain(p.vel[i].iter())
+                .chain(p.stress[i].iter())
+                .map(|x| x.to_bits()),
+        );
+        out.extend([p.density[i], p.energy[i], p.h[i], p.mass[i]].map(f64::to_bits));
+        out.extend([p.id[i] as u64, p.material[i] as u64, p.body[i] as u64]);
+    }
+    out
+}
+
+#[test]
+fn one_and_two_threads_are_bit_identical() {
+    let (a, ta) = collide(1);
+    let (b, tb) = collide(2);
+    assert_eq!(ta.to_bits(), tb.to_bits());
+    assert!(a == b, "states differ between 1 and 2 threads");
+}

@@ -1,0 +1,84 @@
+//! von Mises yielding and thermal softening inside full solver steps.
+
+mod common;
+
+use nalgebra::Vector3;
+use sph::rheology::von_mises::equivalent_stress;
+use sph::{Domain, Particles, RunConfig, Simulation};
+
+fn sheared_block(energy: f64) -> Simulation {
+    let basalt = common::basalt();
+    let mut p = Particles::default();
+    common::sphere(&mut p, Vector3::zeros(), 0.5, 0.1, &basalt, 0);
+    // Simple shear v_x = γ̇ y at γ̇ = 2e4 /s: S_xy grows at μ γ̇ = 4.5e14 Pa/s and reaches
+    // the yield value Y/√3 = 2.0e9 Pa after ~4.5 µs, a few Courant steps.
+    for i in 0..p.len() {
+        p.vel[i] = Vector3::new(2e4 * p.pos[i].y, 0.0, 0.0);
+        p.energy[i] = energy;
+    }
+    Simulation::new(p, vec![basalt], RunConfig::default(), Domain::open()).unwrap()
+}
+
+/// After every step sqrt(3/2 S:S) ≤ Y (radial return: to rounding, 1e-12), and the
+/// shear is strong enough that material does reach Y, so the bound is exercised.
+#[test]
+fn stress_stays_on_or_inside_the_yield_surface() {
+    let mut sim = sheared_block(0.0);
+    let y = sim.materials()[0].rheology.yield_stress(0.0).unwrap();
+    let mut reached = false;
+    let mut steps_after = 0;
+    while steps_after < 10 && sim.steps() < 300 {
+        steps_after += reached as u32;
+        sim.step(f64::INFINITY).unwrap();
+        let p = sim.particles();
+        for (i, s) in p.stress.iter().enumerate() {
+            let y_i = sim.materials()[0]
+                .rheology
+                .yield_stress(p.energy[i])
+                .unwrap();
+            let eq = equivalent_stress(s);
+            assert!(eq <= y_i * (1.0 + 1e-12), "particle {i}: {eq} > Y = {y_i}");
+            reached |= eq >= y_i * (1.0 - 1e-9);
+        }
+    }
+    assert!(
+        reached,
+        "the shear never reached Y = {y}: the test does not exercise yielding"
+    );
+}
+
+/// Below yield the return is the identity: a tiny elastic shear gives the same stress with
+/// and without a yield limit.
+#[test]
+fn below_yield_stress_is_untouched() {
+    let basalt = common::basalt();
+    let mut plastic = sheared_block(0.0);
+    let mut elastic = Simulation::new(
+        plastic.particles().clone(),
+        vec![common::elastic(basalt)],
+        RunConfig::default(),
+        Domain::open(),
+    )
+    .unwrap();
+    // The same fixed dt for both (the rate limits differ between the two rheologies).
+    for sim in [&mut plastic, &mut elastic] {
+        sim.particles_mut().vel.iter_mut().for_each(|v| *v *= 1e-3);
+        sim.step(1e-9).unwrap();
+    }
+    assert_eq!(plastic.particles().stress, elastic.particles().stress);
+}
+
+/// Molten material (u ≥ u_melt) carries no deviatoric stress (PHYSICS.md: μ ← 0).
+#[test]
+fn molten_material_has_no_shear_stress() {
+    let u_melt = match common::basalt().rheology {
+        sph::Rheology::VonMises {
+            melt_energy: Some(u),
+            ..
+        } => u,
+        other => panic!("basalt should be von Mises with a melt energy, got {other:?}"),
+    };
+    let mut sim = sheared_block(1.01 * u_melt);
+    sim.step(f64::INFINITY).unwrap();
+    assert!(sim.particles().stress.iter().all(|s| s.abs().max() == 0.0));
+}
