@@ -79,6 +79,10 @@ pub struct RunConfig {
     pub dt_collapse_fraction: f64,
     /// An upper bound on dt in seconds, if any.
     pub max_dt: Option<f64>,
+    /// Verlet skin: neighbour candidates are found out to 2 h_ab (1 + skin) once per step
+    /// and reused for the corrector unless particles moved too far; 0.1. Results do not
+    /// depend on it (the pair rule is applied exactly in every evaluation).
+    pub neighbour_skin: f64,
     /// Re-sort particles by cell every this many steps, for cache locality; 0 = only at
     /// start.
     pub reorder_interval: u64,
@@ -103,6 +107,7 @@ impl Default for RunConfig {
             stress_floor: 1e-3,
             dt_collapse_fraction: 1e-6,
             max_dt: None,
+            neighbour_skin: 0.1,
             reorder_interval: 50,
         }
     }

@@ -43,6 +43,15 @@ pub struct CellGrid {
     keys: Vec<(i64, i64, i64)>,
     /// Particle indices sorted by cell.
     order: Vec<u32>,
+    /// Position and h of each particle in sorted order, so that the candidate loop streams
+    /// through contiguous memory.
+    sorted: Vec<[f64; 4]>,
+    /// Position of each particle in the sorted order.
+    rank: Vec<u32>,
+    /// Whether no axis is periodic (the separation is then a plain difference).
+    open: bool,
+    /// Pairs are found out to 2 h_ab · reach.
+    reach: f64,
 }
 
 #[inline]
@@ -51,8 +60,18 @@ fn key(c: &CellCoord) -> (i64, i64, i64) {
 }
 
 impl CellGrid {
-    /// Bins `pos` with smoothing lengths `h` in `domain`.
+    /// Bins `pos` with smoothing lengths `h` in `domain`, for the pair rule itself.
     pub fn new(pos: &[Vector3<f64>], h: &[f64], domain: &Domain) -> Result<Self, NeighbourError> {
+        Self::with_reach(pos, h, domain, 1.0)
+    }
+
+    /// Bins for pairs with r_ab < 2 h_ab · `reach` (reach ≥ 1: a Verlet skin).
+    pub fn with_reach(
+        pos: &[Vector3<f64>],
+        h: &[f64],
+        domain: &Domain,
+        reach: f64,
+    ) -> Result<Self, NeighbourError> {
         let mut h_max: f64 = 0.0;
         for (i, &hi) in h.iter().enumerate() {
             if !(hi > 0.0 && hi.is_finite()) {
@@ -60,7 +79,7 @@ impl CellGrid {
             }
             h_max = h_max.max(hi);
         }
-        let support = 2.0 * h_max;
+        let support = 2.0 * h_max * reach;
         let mut origin = Vector3::repeat(f64::INFINITY);
         for x in pos {
             origin = origin.inf(x);
@@ -101,6 +120,18 @@ impl CellGrid {
         let mut order: Vec<u32> = (0..pos.len() as u32).collect();
         order.par_sort_unstable_by_key(|&i| (key(&coord_of[i as usize]), i));
         let keys = order.iter().map(|&i| key(&coord_of[i as usize])).collect();
+        let sorted = order
+            .iter()
+            .map(|&i| {
+                let x = &pos[i as usize];
+                [x.x, x.y, x.z, h[i as usize]]
+            })
+            .collect();
+        let mut rank = vec![0u32; order.len()];
+        for (s, &i) in order.iter().enumerate() {
+            rank[i as usize] = s as u32;
+        }
+        let open = domain.periodic.iter().all(Option::is_none);
         Ok(Self {
             domain: *domain,
             origin,
@@ -109,6 +140,10 @@ impl CellGrid {
             coord_of,
             keys,
             order,
+            sorted,
+            rank,
+            open,
+            reach,
         })
     }
 
@@ -140,30 +175,36 @@ impl CellGrid {
         start..end
     }
 
-    /// Calls `f(b, x_ab, r_ab, h_ab)` for every b ≠ a with r_ab < 2 h_ab, in a fixed order.
+    /// Position and h of particle `a` as binned.
     #[inline]
-    pub fn for_each_neighbour(
-        &self,
-        a: usize,
-        pos: &[Vector3<f64>],
-        h: &[f64],
-        mut f: impl FnMut(usize, Vector3<f64>, f64, f64),
-    ) {
+    fn sorted_entry(&self, a: usize) -> [f64; 4] {
+        self.sorted[self.rank[a] as usize]
+    }
+
+    /// Calls `f(b, x_ab, r_ab, h_ab)` for every b ≠ a with r_ab < 2 h_ab · reach, in a fixed
+    /// order, on the positions and smoothing lengths the grid was built with.
+    #[inline]
+    pub fn for_each_neighbour(&self, a: usize, mut f: impl FnMut(usize, Vector3<f64>, f64, f64)) {
         let c = self.coord_of[a];
-        let xa = pos[a];
-        let ha = h[a];
+        let [x, y, z, ha] = self.sorted_entry(a);
+        let xa = Vector3::new(x, y, z);
         let mut visit = |range: std::ops::Range<usize>| {
-            for &b in &self.order[range] {
-                let b = b as usize;
-                if b == a {
-                    continue;
-                }
-                let x_ab = self.domain.separation(&xa, &pos[b]);
+            let start = range.start;
+            for (s, q) in self.sorted[range].iter().enumerate() {
+                let xb = Vector3::new(q[0], q[1], q[2]);
+                let x_ab = if self.open {
+                    xa - xb
+                } else {
+                    self.domain.separation(&xa, &xb)
+                };
                 let r2 = x_ab.norm_squared();
-                let h_ab = 0.5 * (ha + h[b]);
-                let support = 2.0 * h_ab;
+                let h_ab = 0.5 * (ha + q[3]);
+                let support = 2.0 * h_ab * self.reach;
                 if r2 < support * support {
-                    f(b, x_ab, r2.sqrt(), h_ab);
+                    let b = self.order[start + s] as usize;
+                    if b != a {
+                        f(b, x_ab, r2.sqrt(), h_ab);
+                    }
                 }
             }
         };
@@ -241,6 +282,39 @@ impl NeighbourList {
     }
 }
 
+impl CellGrid {
+    /// Every particle's partners within the grid's reach, in the grid's fixed order. Built
+    /// in parallel chunks and joined in order, so the list is the same for any thread count.
+    pub fn neighbour_list(&self) -> NeighbourList {
+        const CHUNK: usize = 512;
+        let n = self.coord_of.len();
+        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut counts = Vec::with_capacity(CHUNK);
+                let mut indices = Vec::with_capacity(CHUNK * 64);
+                for a in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let before = indices.len();
+                    self.for_each_neighbour(a, |b, _, _, _| indices.push(b as u32));
+                    counts.push((indices.len() - before) as u32);
+                }
+                (counts, indices)
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0);
+        let total: usize = chunks.iter().map(|c| c.1.len()).sum();
+        let mut indices = Vec::with_capacity(total);
+        for (counts, idx) in chunks {
+            for k in counts {
+                offsets.push(offsets.last().copied().unwrap_or(0) + k as usize);
+            }
+            indices.extend(idx);
+        }
+        NeighbourList { offsets, indices }
+    }
+}
+
 /// Builds the neighbour list with the cell grid; each particle's neighbours sorted by index.
 pub fn neighbour_list(
     pos: &[Vector3<f64>],
@@ -252,7 +326,7 @@ pub fn neighbour_list(
         .into_par_iter()
         .map(|a| {
             let mut row = Vec::new();
-            grid.for_each_neighbour(a, pos, h, |b, _, _, _| row.push(b as u32));
+            grid.for_each_neighbour(a, |b, _, _, _| row.push(b as u32));
             row.sort_unstable();
             row
         })

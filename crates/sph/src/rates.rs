@@ -15,7 +15,7 @@ use crate::artificial_viscosity::pi_ab;
 use crate::config::RunConfig;
 use crate::domain::Domain;
 use crate::material::Material;
-use crate::neighbours::CellGrid;
+use crate::neighbours::NeighbourList;
 use crate::particles::Particles;
 use crate::rheology::hooke_jaumann::stress_rate;
 use nalgebra::{Matrix3, Vector3};
@@ -63,6 +63,21 @@ pub struct Context<'a> {
     pub ranges: &'a [Range<usize>],
     pub config: &'a RunConfig,
     pub domain: &'a Domain,
+}
+
+/// What a particle's partners read of it in the pair pass, packed in one record so that a
+/// neighbour costs two cache lines rather than one per field.
+#[derive(Clone, Copy)]
+struct Partner {
+    pos: Vector3<f64>,
+    vel: Vector3<f64>,
+    mass: f64,
+    /// V = m/ρ.
+    volume: f64,
+    density: f64,
+    h: f64,
+    signal_speed: f64,
+    sigma_over_rho2: Matrix3<f64>,
 }
 
 /// Per-particle quantities of pass 1 that neighbours read in pass 2.
@@ -125,8 +140,10 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
     }
 }
 
-/// Evaluates every time derivative of `p` on the cell grid `grid` (built on `p.pos`, `p.h`).
-pub fn evaluate(p: &Particles, grid: &CellGrid, ctx: &Context) -> Rates {
+/// Evaluates every time derivative of `p`. `candidates` must hold, for every particle, at
+/// least all partners with r_ab < 2 h_ab at the current positions (a Verlet list built
+/// with a skin qualifies); the pair rule itself is applied here.
+pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rates {
     let one = pass_one(p, ctx);
     let cfg = ctx.config;
     let kernel = cfg.kernel;
@@ -135,61 +152,102 @@ pub fn evaluate(p: &Particles, grid: &CellGrid, ctx: &Context) -> Rates {
         .artificial_stress
         .map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
     let xsph_eps = cfg.xsph.map(|x| x.epsilon);
+    let domain = ctx.domain;
+    let open = domain.periodic.iter().all(Option::is_none);
+    let partners: Vec<Partner> = (0..p.len())
+        .into_par_iter()
+        .map(|b| Partner {
+            pos: p.pos[b],
+            vel: p.vel[b],
+            mass: p.mass[b],
+            volume: p.mass[b] / p.density[b],
+            density: p.density[b],
+            h: p.h[b],
+            signal_speed: one.signal_speed[b],
+            sigma_over_rho2: one.sigma_over_rho2[b],
+        })
+        .collect();
     let particle = (0..p.len())
         .into_par_iter()
         .map(|a| {
-            let va = p.vel[a];
-            let rho_a = p.density[a];
-            let sa = one.sigma_over_rho2[a];
-            let ca = one.signal_speed[a];
+            let me = &partners[a];
+            let (xa, ha, va, rho_a, sa, ca) = (
+                me.pos,
+                me.h,
+                me.vel,
+                me.density,
+                me.sigma_over_rho2,
+                me.signal_speed,
+            );
             let mut ddensity = 0.0;
             let mut m_corr = Matrix3::zeros();
             let mut g = Matrix3::zeros();
-            let mut work = Matrix3::zeros();
+            let mut du_stress = 0.0;
             let mut acc = Vector3::zeros();
             let mut du_av = 0.0;
             let mut xsph = Vector3::zeros();
             let mut count = 0u32;
             let mut max_av_mu: f64 = 0.0;
-            grid.for_each_neighbour(a, &p.pos, &p.h, |b, x_ab, r, h_ab| {
-                let grad = kernel.gradient(&x_ab, r, h_ab);
-                let mb = p.mass[b];
-                let rho_b = p.density[b];
-                let v_ab = va - p.vel[b];
+            for &b in candidates.neighbours(a) {
+                let b = b as usize;
+                let nb = &partners[b];
+                let x_ab = if open {
+                    xa - nb.pos
+                } else {
+                    domain.separation(&xa, &nb.pos)
+                };
+                let r2 = x_ab.norm_squared();
+                let h_ab = 0.5 * (ha + nb.h);
+                if r2 >= 4.0 * h_ab * h_ab {
+                    continue;
+                }
+                let r = r2.sqrt();
+                let inv_h = 1.0 / h_ab;
+                let grad = if r > 0.0 {
+                    let inv_h2 = inv_h * inv_h;
+                    x_ab * (kernel.shape_derivative(r * inv_h) * inv_h2 * inv_h2 / r)
+                } else {
+                    Vector3::zeros()
+                };
+                let mb = nb.mass;
+                let v_ab = va - nb.vel;
                 let v_dot_grad = v_ab.dot(&grad);
                 ddensity += mb * v_dot_grad;
-                let vol_b = mb / rho_b;
-                m_corr -= x_ab * grad.transpose() * vol_b;
-                g -= v_ab * grad.transpose() * vol_b;
-                work -= v_ab * grad.transpose() * mb;
-                let rho_mean = 0.5 * (rho_a + rho_b);
-                let (pi, av_mu) = pi_ab(
-                    v_ab.dot(&x_ab),
-                    r,
-                    h_ab,
-                    0.5 * (ca + one.signal_speed[b]),
-                    rho_mean,
-                    alpha,
-                    beta,
-                );
-                max_av_mu = max_av_mu.max(av_mu.abs());
-                let mut t = sa + one.sigma_over_rho2[b];
-                if pi != 0.0 {
-                    for k in 0..3 {
-                        t[(k, k)] -= pi;
-                    }
+                let vgrad = grad * nb.volume;
+                m_corr -= x_ab * vgrad.transpose();
+                g -= v_ab * vgrad.transpose();
+                // (σ_a/ρ_a²)·∇W serves both momentum and, conjugately, energy:
+                // (1/ρ_a²) σ_a : Σ m_b (v_b − v_a) ⊗ ∇W = −Σ m_b v_ab · (σ_a/ρ_a²)∇W.
+                let sa_grad = sa * grad;
+                du_stress -= mb * v_ab.dot(&sa_grad);
+                let mut force = sa_grad + nb.sigma_over_rho2 * grad;
+                let v_dot_x = v_ab.dot(&x_ab);
+                if v_dot_x < 0.0 {
+                    let rho_mean = 0.5 * (rho_a + nb.density);
+                    let (pi, av_mu) = pi_ab(
+                        v_dot_x,
+                        r,
+                        h_ab,
+                        0.5 * (ca + nb.signal_speed),
+                        rho_mean,
+                        alpha,
+                        beta,
+                    );
+                    max_av_mu = max_av_mu.max(av_mu.abs());
+                    force -= grad * pi;
                     du_av += 0.5 * mb * pi * v_dot_grad;
                 }
                 if let (Some((cfg_as, w_dx)), Some(rs)) = (art, one.art_stress.as_ref()) {
-                    let f = kernel.shape(r / h_ab) / w_dx;
-                    t += (rs[a] + rs[b]) * f.powi(cfg_as.exponent);
+                    let f = kernel.shape(r * inv_h) / w_dx;
+                    force += (rs[a] + rs[b]) * grad * f.powi(cfg_as.exponent);
                 }
-                acc += t * grad * mb;
+                acc += force * mb;
                 if xsph_eps.is_some() {
+                    let rho_mean = 0.5 * (rho_a + nb.density);
                     xsph -= v_ab * (mb / rho_mean * kernel.w(r, h_ab));
                 }
                 count += 1;
-            });
+            }
             let mut corrected = false;
             let mut grad_v = g;
             if cfg.velocity_gradient_correction && count as usize >= cfg.min_neighbours {
@@ -206,8 +264,7 @@ pub fn evaluate(p: &Particles, grid: &CellGrid, ctx: &Context) -> Rates {
             } else {
                 Matrix3::zeros()
             };
-            let sigma = sa * (rho_a * rho_a);
-            let denergy = sigma.component_mul(&work).sum() / (rho_a * rho_a) + du_av;
+            let denergy = du_stress + du_av;
             let dh = if cfg.variable_h {
                 -p.h[a] * ddensity / (3.0 * rho_a)
             } else {

@@ -5,7 +5,7 @@ use crate::diagnostics::Diagnostics;
 use crate::domain::Domain;
 use crate::error::SphError;
 use crate::material::Material;
-use crate::neighbours::CellGrid;
+use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
 use crate::rates::{evaluate, Context, Rates};
 use crate::rheology::von_mises;
@@ -153,18 +153,49 @@ impl Simulation {
 
     /// One right-hand side of the current state.
     pub fn rates(&self) -> Result<Rates, SphError> {
-        let grid = CellGrid::new(&self.particles.pos, &self.particles.h, &self.domain)?;
-        Ok(self.rates_on(&self.particles, &grid))
+        let list = self.candidates()?;
+        Ok(self.rates_on(&self.particles, &list))
     }
 
-    fn rates_on(&self, p: &Particles, grid: &CellGrid) -> Rates {
+    fn rates_on(&self, p: &Particles, candidates: &NeighbourList) -> Rates {
         let ctx = Context {
             materials: &self.materials,
             ranges: &self.ranges,
             config: &self.config,
             domain: &self.domain,
         };
-        evaluate(p, grid, &ctx)
+        evaluate(p, candidates, &ctx)
+    }
+
+    /// The Verlet list of the current state: partners out to 2 h_ab (1 + skin).
+    fn candidates(&self) -> Result<NeighbourList, SphError> {
+        let reach = 1.0 + self.config.neighbour_skin;
+        let grid =
+            CellGrid::with_reach(&self.particles.pos, &self.particles.h, &self.domain, reach)?;
+        Ok(grid.neighbour_list())
+    }
+
+    /// Whether a list built at `y0` still holds every pair of the current state: no pair
+    /// can have closed in by more than twice the largest displacement d, and h_ab grew by at
+    /// most the factor g, so the list (built out to 2 h_ab (1 + skin)) suffices while
+    /// d ≤ h_min (1 + skin − g).
+    fn candidates_still_valid(&self, y0: &Particles) -> bool {
+        let p = &self.particles;
+        let domain = &self.domain;
+        let (d, g, h_min) = (0..p.len())
+            .into_par_iter()
+            .map(|a| {
+                (
+                    domain.separation(&p.pos[a], &y0.pos[a]).norm(),
+                    p.h[a] / y0.h[a],
+                    y0.h[a],
+                )
+            })
+            .reduce(
+                || (0.0, 0.0, f64::INFINITY),
+                |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.min(y.2)),
+            );
+        d <= h_min * (1.0 + self.config.neighbour_skin - g)
     }
 
     /// Sorts particles by material, and by cell inside each material range.
@@ -187,13 +218,13 @@ impl Simulation {
 
     /// Advances by one step of at most `dt_max` seconds.
     ///
-    /// Stages, in order: build the cell grid; evaluate f(yₙ); choose dt; predict
-    /// y* = yₙ + dt f(yₙ), apply yield and wrap; check y* is finite; rebuild the grid and
-    /// evaluate f(y*); correct yₙ₊₁ = yₙ + dt/2 (f(yₙ) + f(y*)), apply yield and wrap; check
+    /// Stages, in order: build the Verlet list (cell grid, skin); evaluate f(yₙ); choose dt;
+    /// predict y* = yₙ + dt f(yₙ), apply yield and wrap; check y* is finite; rebuild the
+    /// list only if particles moved beyond the skin, and evaluate f(y*); correct yₙ₊₁ = yₙ + dt/2 (f(yₙ) + f(y*)), apply yield and wrap; check
     /// finiteness; reorder by cell every `reorder_interval` steps.
     pub fn step(&mut self, dt_max: f64) -> Result<StepInfo, SphError> {
-        let grid = CellGrid::new(&self.particles.pos, &self.particles.h, &self.domain)?;
-        let r0 = self.rates_on(&self.particles, &grid);
+        let mut list = self.candidates()?;
+        let r0 = self.rates_on(&self.particles, &list);
         let mut info = self.time_step(&r0)?;
         if dt_max < info.dt {
             info.dt = dt_max;
@@ -204,8 +235,10 @@ impl Simulation {
         self.start.clone_from(&self.particles);
         advance(&mut self.particles, &self.start, &r0, None, dt);
         self.finish_stage(self.time + dt)?;
-        let grid = CellGrid::new(&self.particles.pos, &self.particles.h, &self.domain)?;
-        let r1 = self.rates_on(&self.particles, &grid);
+        if !self.candidates_still_valid(&self.start) {
+            list = self.candidates()?;
+        }
+        let r1 = self.rates_on(&self.particles, &list);
         advance(&mut self.particles, &self.start, &r0, Some(&r1), dt);
         self.time += dt;
         self.steps += 1;

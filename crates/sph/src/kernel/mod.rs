@@ -64,6 +64,15 @@ impl Kernel {
         }
     }
 
+    /// dw/dq of the dimensionless shape; dW/dr = h⁻⁴ dw/dq.
+    #[inline]
+    pub fn shape_derivative(self, q: f64) -> f64 {
+        match self {
+            Kernel::CubicSpline => monaghan_lattanzio1985::dw_dq(q),
+            Kernel::WendlandC2 => wendland1995::dw_dq(q),
+        }
+    }
+
     /// The smoothing length in units of the lattice spacing that gives about 58 neighbours
     /// on a simple cubic lattice (PHYSICS.md: 1.2 Δx for the cubic spline, 1.55 Δx for
     /// Wendland C2).
