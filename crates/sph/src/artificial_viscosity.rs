@@ -18,8 +18,5 @@ pub fn pi_ab(
         return (0.0, 0.0);
     }
     let av_mu = h_ab * v_dot_x / (r * r + 0.01 * h_ab * h_ab);
-    (
-        (-alpha * c_mean * av_mu + beta * av_mu * av_mu) / rho_mean,
-        av_mu,
-    )
+    ((-alpha * c_mean * av_mu + beta * av_mu * av_mu) / rho_mean, av_mu)
 }

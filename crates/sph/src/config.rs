@@ -17,10 +17,7 @@ pub struct ArtificialStress {
 
 impl Default for ArtificialStress {
     fn default() -> Self {
-        Self {
-            epsilon: 0.3,
-            exponent: 4,
-        }
+        Self { epsilon: 0.3, exponent: 4 }
     }
 }
 

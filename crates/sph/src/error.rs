@@ -7,12 +7,7 @@ use thiserror::Error;
 #[derive(Debug, Error, PartialEq)]
 pub enum SphError {
     #[error("non-finite {field} = {value} at particle {particle_id} (t = {time} s)")]
-    NonFinite {
-        particle_id: u32,
-        field: &'static str,
-        value: f64,
-        time: f64,
-    },
+    NonFinite { particle_id: u32, field: &'static str, value: f64, time: f64 },
     #[error("time step collapsed to {dt} s (< {fraction} of the first step's Courant dt {first_dt} s), limited by {criterion} of particle {particle_id} (t = {time} s)")]
     TimeStepCollapse {
         dt: f64,

@@ -12,9 +12,7 @@ pub fn cubic_points(
     dx: f64,
     inside: impl Fn(&Vector3<f64>) -> bool,
 ) -> Vec<Vector3<f64>> {
-    let n: Vec<usize> = (0..3)
-        .map(|k| (((hi[k] - lo[k]) / dx).round().max(0.0)) as usize)
-        .collect();
+    let n: Vec<usize> = (0..3).map(|k| (((hi[k] - lo[k]) / dx).round().max(0.0)) as usize).collect();
     let mut out = Vec::new();
     for k in 0..n[2] {
         for j in 0..n[1] {
@@ -34,9 +32,7 @@ pub fn cubic_points(
 pub fn sphere_points(centre: Vector3<f64>, radius: f64, dx: f64) -> Vec<Vector3<f64>> {
     let cells = (2.0 * radius / dx).ceil() + 2.0;
     let half = Vector3::repeat(0.5 * cells * dx);
-    cubic_points(centre - half, centre + half, dx, |x| {
-        (x - centre).norm_squared() <= radius * radius
-    })
+    cubic_points(centre - half, centre + half, dx, |x| (x - centre).norm_squared() <= radius * radius)
 }
 
 /// What every particle of a uniform block shares.

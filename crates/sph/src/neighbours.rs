@@ -18,11 +18,7 @@ use thiserror::Error;
 #[derive(Debug, Error, PartialEq)]
 pub enum NeighbourError {
     #[error("periodic box along axis {axis} is {length} m long, less than twice the kernel support 2 h_max = {support} m (minimum image would be ambiguous)")]
-    PeriodicBoxTooSmall {
-        axis: usize,
-        length: f64,
-        support: f64,
-    },
+    PeriodicBoxTooSmall { axis: usize, length: f64, support: f64 },
     #[error("smoothing length of particle {particle} is not positive and finite: {h}")]
     BadSmoothingLength { particle: usize, h: f64 },
 }
@@ -90,11 +86,7 @@ impl CellGrid {
             if let Some(p) = domain.periodic[k] {
                 let l = p.length();
                 if l < 2.0 * support {
-                    return Err(NeighbourError::PeriodicBoxTooSmall {
-                        axis: k,
-                        length: l,
-                        support,
-                    });
+                    return Err(NeighbourError::PeriodicBoxTooSmall { axis: k, length: l, support });
                 }
                 let n = ((l / support).floor() as i64).max(1);
                 cell_size[k] = l / n as f64;
@@ -192,11 +184,7 @@ impl CellGrid {
             let start = range.start;
             for (s, q) in self.sorted[range].iter().enumerate() {
                 let xb = Vector3::new(q[0], q[1], q[2]);
-                let x_ab = if self.open {
-                    xa - xb
-                } else {
-                    self.domain.separation(&xa, &xb)
-                };
+                let x_ab = if self.open { xa - xb } else { self.domain.separation(&xa, &xb) };
                 let r2 = x_ab.norm_squared();
                 let h_ab = 0.5 * (ha + q[3]);
                 let support = 2.0 * h_ab * self.reach;

@@ -115,29 +115,17 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
         .into_par_iter()
         .map(|a| (sound_speed[a].powi(2) + 4.0 * shear_modulus[a] / (3.0 * p.density[a])).sqrt())
         .collect();
-    let sigma: Vec<Matrix3<f64>> = (0..n)
-        .into_par_iter()
-        .map(|a| p.stress[a] - Matrix3::identity() * pressure[a])
-        .collect();
+    let sigma: Vec<Matrix3<f64>> =
+        (0..n).into_par_iter().map(|a| p.stress[a] - Matrix3::identity() * pressure[a]).collect();
     let art_stress = ctx.config.artificial_stress.map(|cfg| {
         (0..n)
             .into_par_iter()
             .map(|a| artificial_stress::tensor(&sigma[a], p.density[a], cfg.epsilon))
             .collect()
     });
-    let sigma_over_rho2 = sigma
-        .into_par_iter()
-        .enumerate()
-        .map(|(a, s)| s / (p.density[a] * p.density[a]))
-        .collect();
-    PassOne {
-        pressure,
-        sound_speed,
-        signal_speed,
-        shear_modulus,
-        sigma_over_rho2,
-        art_stress,
-    }
+    let sigma_over_rho2 =
+        sigma.into_par_iter().enumerate().map(|(a, s)| s / (p.density[a] * p.density[a])).collect();
+    PassOne { pressure, sound_speed, signal_speed, shear_modulus, sigma_over_rho2, art_stress }
 }
 
 /// Evaluates every time derivative of `p`. `candidates` must hold, for every particle, at
@@ -148,9 +136,7 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
     let cfg = ctx.config;
     let kernel = cfg.kernel;
     let (alpha, beta) = (cfg.av_alpha, cfg.av_beta);
-    let art = cfg
-        .artificial_stress
-        .map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
+    let art = cfg.artificial_stress.map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
     let xsph_eps = cfg.xsph.map(|x| x.epsilon);
     let domain = ctx.domain;
     let open = domain.periodic.iter().all(Option::is_none);
@@ -171,14 +157,8 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
         .into_par_iter()
         .map(|a| {
             let me = &partners[a];
-            let (xa, ha, va, rho_a, sa, ca) = (
-                me.pos,
-                me.h,
-                me.vel,
-                me.density,
-                me.sigma_over_rho2,
-                me.signal_speed,
-            );
+            let (xa, ha, va, rho_a, sa, ca) =
+                (me.pos, me.h, me.vel, me.density, me.sigma_over_rho2, me.signal_speed);
             let mut ddensity = 0.0;
             let mut m_corr = Matrix3::zeros();
             let mut g = Matrix3::zeros();
@@ -191,11 +171,7 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
             for &b in candidates.neighbours(a) {
                 let b = b as usize;
                 let nb = &partners[b];
-                let x_ab = if open {
-                    xa - nb.pos
-                } else {
-                    domain.separation(&xa, &nb.pos)
-                };
+                let x_ab = if open { xa - nb.pos } else { domain.separation(&xa, &nb.pos) };
                 let r2 = x_ab.norm_squared();
                 let h_ab = 0.5 * (ha + nb.h);
                 if r2 >= 4.0 * h_ab * h_ab {
@@ -224,15 +200,8 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
                 let v_dot_x = v_ab.dot(&x_ab);
                 if v_dot_x < 0.0 {
                     let rho_mean = 0.5 * (rho_a + nb.density);
-                    let (pi, av_mu) = pi_ab(
-                        v_dot_x,
-                        r,
-                        h_ab,
-                        0.5 * (ca + nb.signal_speed),
-                        rho_mean,
-                        alpha,
-                        beta,
-                    );
+                    let (pi, av_mu) =
+                        pi_ab(v_dot_x, r, h_ab, 0.5 * (ca + nb.signal_speed), rho_mean, alpha, beta);
                     max_av_mu = max_av_mu.max(av_mu.abs());
                     force -= grad * pi;
                     du_av += 0.5 * mb * pi * v_dot_grad;
@@ -259,17 +228,9 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
                 }
             }
             let mu = one.shear_modulus[a];
-            let dstress = if mu > 0.0 {
-                stress_rate(&grad_v, &p.stress[a], mu)
-            } else {
-                Matrix3::zeros()
-            };
+            let dstress = if mu > 0.0 { stress_rate(&grad_v, &p.stress[a], mu) } else { Matrix3::zeros() };
             let denergy = du_stress + du_av;
-            let dh = if cfg.variable_h {
-                -p.h[a] * ddensity / (3.0 * rho_a)
-            } else {
-                0.0
-            };
+            let dh = if cfg.variable_h { -p.h[a] * ddensity / (3.0 * rho_a) } else { 0.0 };
             let dpos = match xsph_eps {
                 Some(eps) => va + xsph * eps,
                 None => va,
@@ -289,9 +250,5 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
             }
         })
         .collect();
-    Rates {
-        particle,
-        pressure: one.pressure,
-        sound_speed: one.sound_speed,
-    }
+    Rates { particle, pressure: one.pressure, sound_speed: one.sound_speed }
 }

@@ -170,8 +170,7 @@ impl Simulation {
     /// The Verlet list of the current state: partners out to 2 h_ab (1 + skin).
     fn candidates(&self) -> Result<NeighbourList, SphError> {
         let reach = 1.0 + self.config.neighbour_skin;
-        let grid =
-            CellGrid::with_reach(&self.particles.pos, &self.particles.h, &self.domain, reach)?;
+        let grid = CellGrid::with_reach(&self.particles.pos, &self.particles.h, &self.domain, reach)?;
         Ok(grid.neighbour_list())
     }
 
@@ -184,17 +183,8 @@ impl Simulation {
         let domain = &self.domain;
         let (d, g, h_min) = (0..p.len())
             .into_par_iter()
-            .map(|a| {
-                (
-                    domain.separation(&p.pos[a], &y0.pos[a]).norm(),
-                    p.h[a] / y0.h[a],
-                    y0.h[a],
-                )
-            })
-            .reduce(
-                || (0.0, 0.0, f64::INFINITY),
-                |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.min(y.2)),
-            );
+            .map(|a| (domain.separation(&p.pos[a], &y0.pos[a]).norm(), p.h[a] / y0.h[a], y0.h[a]))
+            .reduce(|| (0.0, 0.0, f64::INFINITY), |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.min(y.2)));
         d <= h_min * (1.0 + self.config.neighbour_skin - g)
     }
 
@@ -260,12 +250,7 @@ impl Simulation {
             if step.limit == StepLimit::EndTime {
                 self.time = t_end;
             }
-            let progress = Progress {
-                time: self.time,
-                t_end,
-                steps: self.steps,
-                step,
-            };
+            let progress = Progress { time: self.time, t_end, steps: self.steps, step };
             if observer(&progress).is_break() {
                 return Ok(RunEnd::Stopped);
             }
@@ -291,10 +276,7 @@ impl Simulation {
                 });
         }
         let domain = self.domain;
-        self.particles
-            .pos
-            .par_iter_mut()
-            .for_each(|x| domain.wrap(x));
+        self.particles.pos.par_iter_mut().for_each(|x| domain.wrap(x));
         check_finite(&self.particles, time)
     }
 
@@ -320,8 +302,7 @@ impl Simulation {
                     let r = &rates.particle[a];
                     let h = p.h[a];
                     let cs = r.signal_speed;
-                    let courant =
-                        c * h / (cs + 1.2 * (cfg.av_alpha * cs + cfg.av_beta * r.max_av_mu));
+                    let courant = c * h / (cs + 1.2 * (cfg.av_alpha * cs + cfg.av_beta * r.max_av_mu));
                     let mut best = (courant, a, StepLimit::Courant);
                     let mut consider = |dt: f64, limit: StepLimit| {
                         if dt < best.0 {
@@ -356,19 +337,9 @@ impl Simulation {
                     (best, courant, r.neighbours as u64)
                 })
                 .reduce(
-                    || {
-                        (
-                            (f64::INFINITY, usize::MAX, StepLimit::Courant),
-                            f64::INFINITY,
-                            0,
-                        )
-                    },
+                    || ((f64::INFINITY, usize::MAX, StepLimit::Courant), f64::INFINITY, 0),
                     |x, y| {
-                        let best = if (y.0 .0, y.0 .1) < (x.0 .0, x.0 .1) {
-                            y.0
-                        } else {
-                            x.0
-                        };
+                        let best = if (y.0 .0, y.0 .1) < (x.0 .0, x.0 .1) { y.0 } else { x.0 };
                         (best, x.1.min(y.1), x.2 + y.2)
                     },
                 );
@@ -423,15 +394,7 @@ fn advance(p: &mut Particles, y0: &Particles, r0: &Rates, r1: Option<&Rates>, dt
             (m, 0.5 * dt)
         }
     };
-    let Particles {
-        pos,
-        vel,
-        density,
-        energy,
-        h,
-        stress,
-        ..
-    } = p;
+    let Particles { pos, vel, density, energy, h, stress, .. } = p;
     pos.par_iter_mut()
         .zip(vel.par_iter_mut())
         .zip(density.par_iter_mut())
@@ -470,16 +433,9 @@ fn check_finite(p: &Particles, time: f64) -> Result<(), SphError> {
         ("smoothing length", first_bad(&[p.h[a]])),
         ("stress", first_bad(p.stress[a].as_slice())),
     ];
-    let (field, value) = fields
-        .into_iter()
-        .find_map(|(f, v)| v.map(|v| (f, v)))
-        .unwrap_or(("state", f64::NAN));
-    Err(SphError::NonFinite {
-        particle_id: p.id[a],
-        field,
-        value,
-        time,
-    })
+    let (field, value) =
+        fields.into_iter().find_map(|(f, v)| v.map(|v| (f, v))).unwrap_or(("state", f64::NAN));
+    Err(SphError::NonFinite { particle_id: p.id[a], field, value, time })
 }
 
 fn validate(p: &Particles, materials: &[Material], config: &RunConfig) -> Result<(), SphError> {
@@ -496,9 +452,7 @@ fn validate(p: &Particles, materials: &[Material], config: &RunConfig) -> Result
         p.id.len(),
     ];
     if lens.iter().any(|&l| l != n) {
-        return Err(SphError::InvalidSetup(
-            "particle fields have different lengths".into(),
-        ));
+        return Err(SphError::InvalidSetup("particle fields have different lengths".into()));
     }
     if materials.len() > u16::MAX as usize {
         return Err(SphError::InvalidSetup("too many materials".into()));
@@ -526,10 +480,7 @@ fn validate(p: &Particles, materials: &[Material], config: &RunConfig) -> Result
         }
     }
     if !(config.courant > 0.0 && config.courant <= 1.0) {
-        return Err(SphError::InvalidSetup(format!(
-            "courant must be in (0, 1], got {}",
-            config.courant
-        )));
+        return Err(SphError::InvalidSetup(format!("courant must be in (0, 1], got {}", config.courant)));
     }
     check_finite(p, 0.0)
 }

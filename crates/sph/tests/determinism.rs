@@ -7,10 +7,7 @@ use nalgebra::Vector3;
 use sph::{Domain, Particles, RunConfig, Simulation};
 
 fn collide(threads: usize) -> (Vec<u64>, f64) {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         let basalt = common::basalt();
         let ice = common::ice();
@@ -21,10 +18,7 @@ fn collide(threads: usize) -> (Vec<u64>, f64) {
         for v in p.vel.iter_mut().skip(n0) {
             *v = Vector3::new(-300.0, 0.0, 0.0);
         }
-        let config = RunConfig {
-            reorder_interval: 4,
-            ..RunConfig::default()
-        };
+        let config = RunConfig { reorder_interval: 4, ..RunConfig::default() };
         let mut sim = Simulation::new(p, vec![basalt, ice], config, Domain::open()).unwrap();
         for _ in 0..30 {
             sim.step(f64::INFINITY).unwrap();
@@ -36,13 +30,7 @@ fn collide(threads: usize) -> (Vec<u64>, f64) {
 fn bits(p: &Particles) -> Vec<u64> {
     let mut out = Vec::new();
     for i in 0..p.len() {
-        out.extend(
-            p.pos[i]
-                .iter()
-                .chain(p.vel[i].iter())
-                .chain(p.stress[i].iter())
-                .map(|x| x.to_bits()),
-        );
+        out.extend(p.pos[i].iter().chain(p.vel[i].iter()).chain(p.stress[i].iter()).map(|x| x.to_bits()));
         out.extend([p.density[i], p.energy[i], p.h[i], p.mass[i]].map(f64::to_bits));
         out.extend([p.id[i] as u64, p.material[i] as u64, p.body[i] as u64]);
     }

@@ -29,24 +29,13 @@ fn linear_velocity_field_gradient_is_exact_with_correction() {
     }
     let rates = sim.rates().unwrap();
     for (a, r) in rates.particle.iter().enumerate() {
-        assert!(
-            r.corrected,
-            "particle {a} with {} neighbours fell back to C = I",
-            r.neighbours
-        );
+        assert!(r.corrected, "particle {a} with {} neighbours fell back to C = I", r.neighbours);
         let err = (r.grad_v - l).abs().max();
-        assert!(
-            err < 1e-11 * l.abs().max(),
-            "particle {a}: |∇v − L| = {err}"
-        );
+        assert!(err < 1e-11 * l.abs().max(), "particle {a}: |∇v − L| = {err}");
     }
     let off = sim_without_correction(&sim);
     let rates = off.rates().unwrap();
-    let surface_error = rates
-        .particle
-        .iter()
-        .map(|r| (r.grad_v - l).abs().max())
-        .fold(0.0, f64::max);
+    let surface_error = rates.particle.iter().map(|r| (r.grad_v - l).abs().max()).fold(0.0, f64::max);
     assert!(
         surface_error > 0.05 * l.abs().max(),
         "without the correction the surface error must show ({surface_error})"
@@ -54,17 +43,8 @@ fn linear_velocity_field_gradient_is_exact_with_correction() {
 }
 
 fn sim_without_correction(sim: &Simulation) -> Simulation {
-    let config = RunConfig {
-        velocity_gradient_correction: false,
-        ..RunConfig::default()
-    };
-    Simulation::new(
-        sim.particles().clone(),
-        sim.materials().to_vec(),
-        config,
-        Domain::open(),
-    )
-    .unwrap()
+    let config = RunConfig { velocity_gradient_correction: false, ..RunConfig::default() };
+    Simulation::new(sim.particles().clone(), sim.materials().to_vec(), config, Domain::open()).unwrap()
 }
 
 /// Rigid rotation v = ω ẑ × x, positions advanced exactly, S advanced by Heun's method
@@ -115,10 +95,7 @@ fn jaumann_rate_rotates_stress_with_the_material() {
     }
     let q = Rotation3::from_axis_angle(&Vector3::z_axis(), angle);
     let expected = q.matrix() * s0 * q.matrix().transpose();
-    assert!(
-        (expected[(0, 1)] - s).abs() < 1e-9 * s,
-        "Q S₀ Qᵀ has S_xy = +s"
-    );
+    assert!((expected[(0, 1)] - s).abs() < 1e-9 * s, "Q S₀ Qᵀ has S_xy = +s");
     for (i, st) in sim.particles().stress.iter().enumerate() {
         let err = (st - expected).abs().max() / s;
         assert!(err < 1e-6, "particle {i}: relative error {err}, S = {st}");

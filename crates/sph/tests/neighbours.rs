@@ -11,9 +11,8 @@ use sph::neighbours::{brute_force, neighbour_list};
 
 fn random_set(n: usize, side: f64, h0: f64, seed: u64) -> (Vec<Vector3<f64>>, Vec<f64>) {
     let mut rng = Pcg64::seed_from_u64(seed);
-    let pos = (0..n)
-        .map(|_| Vector3::new(rng.gen::<f64>(), rng.gen::<f64>(), rng.gen::<f64>()) * side)
-        .collect();
+    let pos =
+        (0..n).map(|_| Vector3::new(rng.gen::<f64>(), rng.gen::<f64>(), rng.gen::<f64>()) * side).collect();
     let h = (0..n).map(|_| h0 * rng.gen_range(0.5..1.5)).collect();
     (pos, h)
 }
@@ -31,10 +30,7 @@ fn assert_same(pos: &[Vector3<f64>], h: &[f64], domain: &Domain) -> usize {
 fn open_boundaries_equal_brute_force() {
     let (pos, h) = random_set(3000, 1.0, 0.07, 1);
     let pairs = assert_same(&pos, &h, &Domain::open());
-    assert!(
-        pairs > 3000 * 10,
-        "the test must exercise many pairs, got {pairs}"
-    );
+    assert!(pairs > 3000 * 10, "the test must exercise many pairs, got {pairs}");
 }
 
 #[test]
@@ -64,9 +60,7 @@ fn periodic_boundaries_equal_brute_force() {
 fn narrow_periodic_box_equals_brute_force() {
     let (pos, h) = random_set(800, 0.25, 0.02, 4);
     let p = Some(Periodic { lo: 0.0, hi: 0.25 });
-    let domain = Domain {
-        periodic: [None, p, p],
-    };
+    let domain = Domain { periodic: [None, p, p] };
     assert_same(&pos, &h, &domain);
 }
 
@@ -74,12 +68,5 @@ fn narrow_periodic_box_equals_brute_force() {
 fn too_small_periodic_box_is_refused() {
     let (pos, h) = random_set(100, 0.1, 0.05, 5);
     let p = Some(Periodic { lo: 0.0, hi: 0.1 });
-    assert!(neighbour_list(
-        &pos,
-        &h,
-        &Domain {
-            periodic: [p, None, None]
-        }
-    )
-    .is_err());
+    assert!(neighbour_list(&pos, &h, &Domain { periodic: [p, None, None] }).is_err());
 }

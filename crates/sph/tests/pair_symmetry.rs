@@ -21,14 +21,7 @@ fn total_force(config: RunConfig, n_side: usize, seed: u64) -> (Vector3<f64>, f6
     let mut rng = Pcg64::seed_from_u64(seed);
     let dx = 0.1;
     let mut p = Particles::default();
-    common::sphere(
-        &mut p,
-        Vector3::zeros(),
-        dx * n_side as f64 / 2.0,
-        dx,
-        &basalt,
-        0,
-    );
+    common::sphere(&mut p, Vector3::zeros(), dx * n_side as f64 / 2.0, dx, &basalt, 0);
     for i in 0..p.len() {
         p.pos[i] += Vector3::new(rng.gen(), rng.gen(), rng.gen()) * (0.2 * dx);
         p.vel[i] = Vector3::new(rng.gen(), rng.gen(), rng.gen()) * 50.0 - Vector3::repeat(25.0);
@@ -57,18 +50,11 @@ fn total_force(config: RunConfig, n_side: usize, seed: u64) -> (Vector3<f64>, f6
 fn pair_forces_cancel() {
     let configs = [
         RunConfig::default(),
-        RunConfig {
-            artificial_stress: Some(ArtificialStress::default()),
-            ..RunConfig::default()
-        },
+        RunConfig { artificial_stress: Some(ArtificialStress::default()), ..RunConfig::default() },
     ];
     for (k, config) in configs.into_iter().enumerate() {
         let (sum, scale) = total_force(config, 10, 7 + k as u64);
         assert!(scale > 0.0);
-        assert!(
-            sum.norm() / scale < 1e-13,
-            "config {k}: |Σ m a|/Σ|m a| = {}",
-            sum.norm() / scale
-        );
+        assert!(sum.norm() / scale < 1e-13, "config {k}: |Σ m a|/Σ|m a| = {}", sum.norm() / scale);
     }
 }

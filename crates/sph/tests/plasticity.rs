@@ -32,19 +32,13 @@ fn stress_stays_on_or_inside_the_yield_surface() {
         sim.step(f64::INFINITY).unwrap();
         let p = sim.particles();
         for (i, s) in p.stress.iter().enumerate() {
-            let y_i = sim.materials()[0]
-                .rheology
-                .yield_stress(p.energy[i])
-                .unwrap();
+            let y_i = sim.materials()[0].rheology.yield_stress(p.energy[i]).unwrap();
             let eq = equivalent_stress(s);
             assert!(eq <= y_i * (1.0 + 1e-12), "particle {i}: {eq} > Y = {y_i}");
             reached |= eq >= y_i * (1.0 - 1e-9);
         }
     }
-    assert!(
-        reached,
-        "the shear never reached Y = {y}: the test does not exercise yielding"
-    );
+    assert!(reached, "the shear never reached Y = {y}: the test does not exercise yielding");
 }
 
 /// Below yield the return is the identity: a tiny elastic shear gives the same stress with
@@ -72,10 +66,7 @@ fn below_yield_stress_is_untouched() {
 #[test]
 fn molten_material_has_no_shear_stress() {
     let u_melt = match common::basalt().rheology {
-        sph::Rheology::VonMises {
-            melt_energy: Some(u),
-            ..
-        } => u,
+        sph::Rheology::VonMises { melt_energy: Some(u), .. } => u,
         other => panic!("basalt should be von Mises with a melt energy, got {other:?}"),
     };
     let mut sim = sheared_block(1.01 * u_melt);

@@ -99,9 +99,7 @@ impl Tillotson {
         let b_term = self.b * (omega - 1.0) / (omega * omega);
         Branch {
             p: g * rho * u + self.a_bulk * tillotson_mu + self.b_quad * tillotson_mu * tillotson_mu,
-            dp_drho: g * u
-                + 2.0 * b_term * u
-                + (self.a_bulk + 2.0 * self.b_quad * tillotson_mu) / self.rho0,
+            dp_drho: g * u + 2.0 * b_term * u + (self.a_bulk + 2.0 * self.b_quad * tillotson_mu) / self.rho0,
             dp_du: g * rho - b_term * rho,
         }
     }
@@ -117,9 +115,8 @@ impl Tillotson {
         let e_beta = (-self.beta * z).exp();
         let b_term = self.b * (omega - 1.0) / (omega * omega);
         let bracket = self.b * rho * u / omega + self.a_bulk * tillotson_mu * e_beta;
-        let dbracket_drho =
-            self.b * u / omega + 2.0 * b_term * u + self.a_bulk / self.rho0 * e_beta
-                - self.a_bulk * tillotson_mu * e_beta * self.beta * dz_drho;
+        let dbracket_drho = self.b * u / omega + 2.0 * b_term * u + self.a_bulk / self.rho0 * e_beta
+            - self.a_bulk * tillotson_mu * e_beta * self.beta * dz_drho;
         let dbracket_du = self.b * rho / omega - b_term * rho;
         Branch {
             p: self.a * rho * u + bracket * e_alpha,
@@ -131,11 +128,7 @@ impl Tillotson {
 
     /// The pressure actually used at (ρ, u), with its derivatives, before the floors.
     fn branch(&self, rho: f64, u: f64) -> Branch {
-        let zero = Branch {
-            p: 0.0,
-            dp_drho: 0.0,
-            dp_du: 0.0,
-        };
+        let zero = Branch { p: 0.0, dp_drho: 0.0, dp_du: 0.0 };
         if let Some(limit) = self.rho_limit {
             if rho < limit * self.rho0 && u < self.u_cv {
                 return zero;
@@ -173,9 +166,6 @@ impl Tillotson {
         let br = self.branch(rho, u);
         let c2 = br.dp_drho + br.p / (rho * rho) * br.dp_du;
         let floor = self.sound_speed_floor();
-        PressureSoundSpeed {
-            pressure: br.p,
-            sound_speed: if c2 > floor * floor { c2.sqrt() } else { floor },
-        }
+        PressureSoundSpeed { pressure: br.p, sound_speed: if c2 > floor * floor { c2.sqrt() } else { floor } }
     }
 }

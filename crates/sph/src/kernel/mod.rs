@@ -105,10 +105,7 @@ mod tests {
                     s += if i % 2 == 1 { 4.0 } else { 2.0 } * f(i as f64 * dr);
                 }
                 let integral = s * dr / 3.0;
-                assert!(
-                    (integral - 1.0).abs() < 1e-12,
-                    "{k:?} h={h}: ∫W dV = {integral}"
-                );
+                assert!((integral - 1.0).abs() < 1e-12, "{k:?} h={h}: ∫W dV = {integral}");
             }
         }
     }
@@ -119,18 +116,12 @@ mod tests {
     fn gradient_is_the_derivative_of_the_kernel() {
         for k in KERNELS {
             let h = 0.7;
-            let scale = (0..400)
-                .map(|i| k.dw_dr(i as f64 * 0.005 * h, h).abs())
-                .fold(0.0, f64::max);
+            let scale = (0..400).map(|i| k.dw_dr(i as f64 * 0.005 * h, h).abs()).fold(0.0, f64::max);
             for i in 1..400 {
                 let r = i as f64 * 0.005 * h;
                 let d = 1e-5 * h;
                 let numeric = (k.w(r + d, h) - k.w(r - d, h)) / (2.0 * d);
-                assert!(
-                    (numeric - k.dw_dr(r, h)).abs() < 1e-7 * scale,
-                    "{k:?} r/h={}",
-                    r / h
-                );
+                assert!((numeric - k.dw_dr(r, h)).abs() < 1e-7 * scale, "{k:?} r/h={}", r / h);
             }
             assert_eq!(k.w(2.0 * h, h), 0.0);
             assert_eq!(k.dw_dr(2.0 * h, h), 0.0);

@@ -41,11 +41,7 @@ impl Rheology {
         match *self {
             Rheology::Fluid => 0.0,
             Rheology::Elastic { shear_modulus } => shear_modulus,
-            Rheology::VonMises {
-                shear_modulus,
-                melt_energy,
-                ..
-            } => match melt_energy {
+            Rheology::VonMises { shear_modulus, melt_energy, .. } => match melt_energy {
                 Some(u_melt) if u >= u_melt => 0.0,
                 _ => shear_modulus,
             },
@@ -62,11 +58,7 @@ impl Rheology {
     pub fn yield_stress(&self, u: f64) -> Option<f64> {
         match *self {
             Rheology::Fluid | Rheology::Elastic { .. } => None,
-            Rheology::VonMises {
-                yield_stress,
-                melt_energy,
-                ..
-            } => Some(match melt_energy {
+            Rheology::VonMises { yield_stress, melt_energy, .. } => Some(match melt_energy {
                 Some(u_melt) => yield_stress * (1.0 - u / u_melt).clamp(0.0, 1.0),
                 None => yield_stress,
             }),

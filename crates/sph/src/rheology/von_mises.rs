@@ -46,8 +46,7 @@ mod tests {
     use super::*;
 
     fn sample(k: u32) -> Matrix3<f64> {
-        let f =
-            |i: u32| ((i as f64 * 12.9898 + k as f64 * 78.233).sin() * 43758.5453).fract() - 0.5;
+        let f = |i: u32| ((i as f64 * 12.9898 + k as f64 * 78.233).sin() * 43758.5453).fract() - 0.5;
         let m = Matrix3::from_fn(|i, j| f((i * 3 + j) as u32) * 1e9);
         let m = (m + m.transpose()) * 0.5;
         m - Matrix3::identity() * (m.trace() / 3.0)
@@ -62,15 +61,9 @@ mod tests {
             let eq = equivalent_stress(&s);
             for y in [0.1 * eq, 0.5 * eq, 0.999 * eq] {
                 let radial = equivalent_stress(&limit(&s, y, VonMisesReturn::Radial));
-                assert!(
-                    (radial - y).abs() <= 1e-14 * y,
-                    "radial: {radial} vs Y = {y}"
-                );
+                assert!((radial - y).abs() <= 1e-14 * y, "radial: {radial} vs Y = {y}");
                 let squared = equivalent_stress(&limit(&s, y, VonMisesReturn::SeedSquared));
-                assert!(
-                    squared < y,
-                    "squared factor over-relaxes inside the surface"
-                );
+                assert!(squared < y, "squared factor over-relaxes inside the surface");
             }
             for y in [eq * 1.000001, 2.0 * eq] {
                 assert_eq!(limit(&s, y, VonMisesReturn::Radial), s);

@@ -21,10 +21,7 @@ pub fn ice() -> Material {
 /// An elastic (no yield) copy of a library material: for tests of the elastic response.
 pub fn elastic(m: Material) -> Material {
     let shear_modulus = m.rheology.cold_shear_modulus();
-    Material {
-        rheology: sph::Rheology::Elastic { shear_modulus },
-        ..m
-    }
+    Material { rheology: sph::Rheology::Elastic { shear_modulus }, ..m }
 }
 
 /// A uniform sphere at rest on the simple cubic lattice, h = 1.2 Δx, at the material's ρ0.
