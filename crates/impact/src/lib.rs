@@ -1,1 +1,9 @@
+//! `impact`: the pure science workflow on top of the `sph` solver, from an encounter to the
+//! bodies that leave it (DESIGN.md, "Data flow"): materials, geometry, initial conditions,
+//! fragments, aggregates and statistics.
+//!
+//! Like `sph`, it does no networking and no database work and never depends on tokio, axum
+//! or sqlx; the `collide` package is the glue that reads files, parses command lines and
+//! serves HTTP around it.
 
+pub mod materials;

@@ -363,7 +363,8 @@ impl Simulation {
             }
         }
         let first = *self.first_courant_dt.get_or_insert(courant_min);
-        if !(info.dt >= cfg.dt_collapse_fraction * first) {
+        let collapsed = info.dt.is_nan() || info.dt < cfg.dt_collapse_fraction * first;
+        if collapsed {
             let a = info.limiting_particle.unwrap_or(0);
             return Err(SphError::TimeStepCollapse {
                 dt: info.dt,

@@ -66,9 +66,9 @@ fn jaumann_rate_rotates_stress_with_the_material() {
     let field = |x: &Vector3<f64>| Vector3::z().cross(x) * omega;
     let set_kinematics = |p: &mut Particles, x0: &[Vector3<f64>], turned: f64| {
         let q = Rotation3::from_axis_angle(&Vector3::z_axis(), turned);
-        for i in 0..p.len() {
-            p.pos[i] = q * x0[i];
-            p.vel[i] = field(&p.pos[i]);
+        for ((x, v), x_start) in p.pos.iter_mut().zip(p.vel.iter_mut()).zip(x0) {
+            *x = q * x_start;
+            *v = field(x);
         }
     };
     let x0 = sim.particles().pos.clone();
@@ -83,14 +83,14 @@ fn jaumann_rate_rotates_stress_with_the_material() {
         {
             let p = sim.particles_mut();
             set_kinematics(p, &x0, omega * dt * (n + 1) as f64);
-            for i in 0..p.len() {
-                p.stress[i] = s_n[i] + r0.particle[i].dstress * dt;
+            for ((st, s_start), r) in p.stress.iter_mut().zip(&s_n).zip(&r0.particle) {
+                *st = s_start + r.dstress * dt;
             }
         }
         let r1 = sim.rates().unwrap();
         let p = sim.particles_mut();
-        for i in 0..p.len() {
-            p.stress[i] = s_n[i] + (r0.particle[i].dstress + r1.particle[i].dstress) * (0.5 * dt);
+        for (((st, s_start), a), b) in p.stress.iter_mut().zip(&s_n).zip(&r0.particle).zip(&r1.particle) {
+            *st = s_start + (a.dstress + b.dstress) * (0.5 * dt);
         }
     }
     let q = Rotation3::from_axis_angle(&Vector3::z_axis(), angle);

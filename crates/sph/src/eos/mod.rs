@@ -43,13 +43,7 @@ impl Eos {
 
     /// Fills `pressure` and `sound_speed` for a contiguous range of particles of this
     /// material. The match is taken once, outside the loop.
-    pub fn evaluate_range(
-        &self,
-        rho: &[f64],
-        u: &[f64],
-        pressure: &mut [f64],
-        sound_speed: &mut [f64],
-    ) {
+    pub fn evaluate_range(&self, rho: &[f64], u: &[f64], pressure: &mut [f64], sound_speed: &mut [f64]) {
         fn fill(
             f: impl Fn(f64, f64) -> PressureSoundSpeed + Sync,
             rho: &[f64],
@@ -68,27 +62,15 @@ impl Eos {
                 });
         }
         match self {
-            Eos::Tillotson(t) => fill(
-                |r, e| t.pressure_sound_speed_from_density_energy(r, e),
-                rho,
-                u,
-                pressure,
-                sound_speed,
-            ),
-            Eos::Murnaghan(m) => fill(
-                |r, e| m.pressure_sound_speed_from_density_energy(r, e),
-                rho,
-                u,
-                pressure,
-                sound_speed,
-            ),
-            Eos::IdealGas(g) => fill(
-                |r, e| g.pressure_sound_speed_from_density_energy(r, e),
-                rho,
-                u,
-                pressure,
-                sound_speed,
-            ),
+            Eos::Tillotson(t) => {
+                fill(|r, e| t.pressure_sound_speed_from_density_energy(r, e), rho, u, pressure, sound_speed)
+            }
+            Eos::Murnaghan(m) => {
+                fill(|r, e| m.pressure_sound_speed_from_density_energy(r, e), rho, u, pressure, sound_speed)
+            }
+            Eos::IdealGas(g) => {
+                fill(|r, e| g.pressure_sound_speed_from_density_energy(r, e), rho, u, pressure, sound_speed)
+            }
         }
     }
 

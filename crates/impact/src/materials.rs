@@ -1,0 +1,233 @@
+//! The material library: the project's built-in materials, and materials read from TOML
+//! files, always validated before use.
+//!
+//! The built-ins are the files of the repository's `materials/` folder (each value there
+//! commented with its source), compiled in with `include_str!` so that the binary needs no
+//! data files at run time and a built-in cannot drift from its file.
+
+use serde::de::DeserializeOwned;
+use sph::eos::Eos;
+use sph::material::MaterialError;
+use sph::{Material, Rheology};
+use thiserror::Error;
+
+/// The built-in materials as (name, TOML text), in the order they are listed to users.
+const BUILTINS: [(&str, &str); 3] = [
+    ("basalt", include_str!("../../../materials/basalt.toml")),
+    ("ice", include_str!("../../../materials/ice.toml")),
+    ("lucite", include_str!("../../../materials/lucite.toml")),
+];
+
+/// The names of the built-in materials.
+pub fn builtin_names() -> impl Iterator<Item = &'static str> {
+    BUILTINS.iter().map(|(name, _)| *name)
+}
+
+/// Why a material could not be loaded. Each message names where the material came from.
+#[derive(Debug, Error)]
+pub enum MaterialLoadError {
+    /// The text is not TOML, or not a material: toml's own message (line, snippet and
+    /// reason: unknown or missing field, wrong type, unknown model), followed by a line
+    /// ``in `eos.rho0` `` naming the key, in toml's own style, where toml could not name it.
+    #[error("{origin}: {}{}", .error.to_string().trim_end(),
+        .key.as_ref().map(|k| format!("\nin `{k}`")).unwrap_or_default())]
+    Toml {
+        origin: String,
+        /// Boxed: toml's error carries the document's text and would make every `Result`
+        /// of this module large.
+        error: Box<toml::de::Error>,
+        /// The path of the offending key (`eos.rho0`), where toml's message lacks it.
+        key: Option<String>,
+    },
+    /// The file parses, but a value lies outside its model's range.
+    #[error("{origin}: {error}")]
+    Invalid { origin: String, error: MaterialError },
+    /// Not a built-in name, and no readable file of that name either.
+    #[error("`{name}` is neither a built-in material ({}) nor a readable material file: {error}", builtin_names().collect::<Vec<_>>().join(", "))]
+    NotFound { name: String, error: std::io::Error },
+}
+
+/// A built-in material by name (`basalt`, `ice`, `lucite`); None for any other name.
+pub fn builtin(name: &str) -> Option<Material> {
+    BUILTINS.iter().find(|(n, _)| *n == name).map(|(n, text)| {
+        from_toml_str(text, &format!("built-in material `{n}`"))
+            .unwrap_or_else(|e| panic!("the built-in materials are checked by the tests: {e}"))
+    })
+}
+
+/// Parses a material from TOML `text` and validates it. `origin` (a file path, or a
+/// description) prefixes every error message.
+pub fn from_toml_str(text: &str, origin: &str) -> Result<Material, MaterialLoadError> {
+    let material: Material = toml::from_str(text).map_err(|error| MaterialLoadError::Toml {
+        origin: origin.to_string(),
+        key: bad_key(text, error.message()),
+        error: Box::new(error),
+    })?;
+    material.validate().map_err(|error| MaterialLoadError::Invalid { origin: origin.to_string(), error })?;
+    Ok(material)
+}
+
+/// The key behind a wrong-typed or out-of-domain value in the `eos` or `rheology` table.
+///
+/// Both tables are internally tagged by `model`, which makes serde buffer them before it
+/// picks the model, so toml's message for such a value names only the table. The key is
+/// found by elimination, on the error path alone: within the table that fails on its own
+/// with the same message, the offending key is the one whose removal leaves either a valid
+/// table or only the complaint that this very key is missing. None where toml already names
+/// the key (unknown and missing fields), for syntax errors, and where several keys of the
+/// table are wrong at once.
+fn bad_key(text: &str, message: &str) -> Option<String> {
+    if !message.starts_with("invalid ") {
+        return None;
+    }
+    let document: toml::Table = text.parse().ok()?;
+    let table = |section: &str| document.get(section).and_then(toml::Value::as_table);
+    if let Some(key) = table("eos").and_then(|t| bad_key_in::<Eos>(t, message)) {
+        return Some(format!("eos.{key}"));
+    }
+    table("rheology").and_then(|t| bad_key_in::<Rheology>(t, message)).map(|key| format!("rheology.{key}"))
+}
+
+/// [`bad_key`] within one table, deserialised as `T`.
+fn bad_key_in<T: DeserializeOwned>(table: &toml::Table, message: &str) -> Option<String> {
+    let fails_the_same = match toml::Value::Table(table.clone()).try_into::<T>() {
+        Ok(_) => false,
+        Err(e) => e.message() == message,
+    };
+    if !fails_the_same {
+        return None;
+    }
+    table
+        .keys()
+        .filter(|k| k.as_str() != "model")
+        .find(|key| {
+            let mut trial = table.clone();
+            trial.remove(key.as_str());
+            match toml::Value::Table(trial).try_into::<T>() {
+                Ok(_) => true,
+                Err(e) => e.message() == format!("missing field `{key}`"),
+            }
+        })
+        .cloned()
+}
+
+/// A built-in material if `name_or_path` is one's name, else the material file at that
+/// path. Built-in names win: a file called `basalt` in the working directory is reached as
+/// `./basalt`.
+pub fn load(name_or_path: &str) -> Result<Material, MaterialLoadError> {
+    if let Some(material) = builtin(name_or_path) {
+        return Ok(material);
+    }
+    let text = std::fs::read_to_string(name_or_path)
+        .map_err(|error| MaterialLoadError::NotFound { name: name_or_path.to_string(), error })?;
+    from_toml_str(&text, name_or_path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_parses_and_validates() {
+        for name in builtin_names() {
+            let m = builtin(name).expect("listed");
+            assert_eq!(m.name, name, "a built-in's name is its file's `name`");
+            assert!(matches!(m.eos, Eos::Tillotson(_)), "{name}");
+        }
+        assert_eq!(builtin_names().count(), 3);
+        assert!(builtin("granite").is_none());
+    }
+
+    #[test]
+    fn lucite_has_the_physics_md_values() {
+        let m = builtin("lucite").unwrap();
+        let Eos::Tillotson(t) = m.eos else { panic!("lucite is Tillotson") };
+        assert_eq!((t.rho0, t.a_bulk, t.b_quad), (1180.0, 10.1e9, 10.1e9));
+        assert_eq!(t.tension_floor, Some(1e7));
+        assert_eq!(t.rho_limit, None);
+        // The other coefficients are basalt's.
+        let Eos::Tillotson(b) = builtin("basalt").unwrap().eos else { panic!("basalt is Tillotson") };
+        assert_eq!(
+            (t.e0, t.u_iv, t.u_cv, t.a, t.b, t.alpha, t.beta),
+            (b.e0, b.u_iv, b.u_cv, b.a, b.b, b.alpha, b.beta)
+        );
+        assert_eq!(
+            m.rheology,
+            Rheology::VonMises { shear_modulus: 7.3e7, yield_stress: 1e7, melt_energy: None }
+        );
+    }
+
+    fn builtin_text(name: &str) -> &'static str {
+        BUILTINS.iter().find(|(n, _)| *n == name).unwrap().1
+    }
+
+    const GAS: &str =
+        "name = \"air\"\n\n[eos]\nmodel = \"ideal_gas\"\ngamma = 1.4\n\n[rheology]\nmodel = \"fluid\"\n";
+
+    #[test]
+    fn a_file_material_parses() {
+        let m = from_toml_str(GAS, "air.toml").unwrap();
+        assert_eq!(m.name, "air");
+        assert_eq!(m.rheology, Rheology::Fluid);
+    }
+
+    #[test]
+    fn toml_errors_name_the_origin_key_and_reason() {
+        let bad_type = GAS.replace("gamma = 1.4", "gamma = \"1.4\"");
+        let e = from_toml_str(&bad_type, "air.toml").unwrap_err();
+        let text = e.to_string();
+        assert!(matches!(e, MaterialLoadError::Toml { .. }));
+        assert!(text.starts_with("air.toml: "), "{text}");
+        assert!(text.contains("invalid type"), "{text}");
+        assert!(text.ends_with("in `eos.gamma`"), "{text}");
+        let bad_rheology = builtin_text("basalt").replace("yield_stress = 3.5e9", "yield_stress = true");
+        let text = from_toml_str(&bad_rheology, "b.toml").unwrap_err().to_string();
+        assert!(text.ends_with("in `rheology.yield_stress`"), "{text}");
+        // A bad top-level value: toml itself points at it (and no key is added).
+        let bad_name = GAS.replace("\"air\"", "7");
+        let text = from_toml_str(&bad_name, "air.toml").unwrap_err().to_string();
+        assert!(text.contains("name = 7") && !text.contains("in `"), "{text}");
+
+        let syntax = GAS.replace("gamma = 1.4", "gamma = ");
+        let text = from_toml_str(&syntax, "air.toml").unwrap_err().to_string();
+        assert!(text.contains("line 5"), "{text}");
+
+        let unknown = GAS.replace("gamma = 1.4", "gamma = 1.4\ngama = 1.4");
+        let text = from_toml_str(&unknown, "air.toml").unwrap_err().to_string();
+        assert!(text.contains("unknown field `gama`"), "{text}");
+
+        let missing = GAS.replace("gamma = 1.4", "");
+        let text = from_toml_str(&missing, "air.toml").unwrap_err().to_string();
+        assert!(text.contains("missing field `gamma`"), "{text}");
+
+        let model = GAS.replace("ideal_gas", "ideal_glass");
+        let text = from_toml_str(&model, "air.toml").unwrap_err().to_string();
+        assert!(text.contains("ideal_glass"), "{text}");
+    }
+
+    #[test]
+    fn invalid_values_name_the_field() {
+        let e = from_toml_str(&GAS.replace("1.4", "1.0"), "air.toml").unwrap_err();
+        match &e {
+            MaterialLoadError::Invalid { error, .. } => assert_eq!(error.field(), "eos.gamma"),
+            other => panic!("expected Invalid, got {other:?}"),
+        }
+        assert!(e.to_string().starts_with("air.toml: eos.gamma: "), "{e}");
+    }
+
+    #[test]
+    fn load_takes_a_builtin_name_or_a_path() {
+        assert_eq!(load("ice").unwrap(), builtin("ice").unwrap());
+        let path = std::env::temp_dir().join(format!("impact-materials-{}.toml", std::process::id()));
+        std::fs::write(&path, GAS).unwrap();
+        let loaded = load(path.to_str().unwrap());
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(loaded.unwrap().name, "air");
+
+        let e = load("no/such/material.toml").unwrap_err();
+        assert!(matches!(e, MaterialLoadError::NotFound { .. }));
+        let text = e.to_string();
+        assert!(text.contains("`no/such/material.toml`"), "{text}");
+        assert!(text.contains("basalt, ice, lucite"), "{text}");
+    }
+}
