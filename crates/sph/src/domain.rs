@@ -28,14 +28,19 @@ impl Domain {
         Self::default()
     }
 
-    /// x_a − x_b under the minimum-image convention on periodic axes.
+    /// x_a − x_b under the minimum-image convention on periodic axes. Positions are kept
+    /// inside the box ([`Domain::wrap`]), so |d| < L and one shift by ±L suffices.
     #[inline]
     pub fn separation(&self, xa: &Vector3<f64>, xb: &Vector3<f64>) -> Vector3<f64> {
         let mut d = xa - xb;
         for k in 0..3 {
             if let Some(p) = self.periodic[k] {
                 let l = p.length();
-                d[k] -= l * (d[k] / l).round();
+                if d[k] > 0.5 * l {
+                    d[k] -= l;
+                } else if d[k] < -0.5 * l {
+                    d[k] += l;
+                }
             }
         }
         d
