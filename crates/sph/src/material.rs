@@ -1,7 +1,8 @@
-//! A material: an equation of state composed with a rheology (the OpenSPH habit). Fracture
-//! joins as a third component when the damage model lands.
+//! A material: an equation of state, a rheology and a fracture model, composed (the OpenSPH
+//! habit), with the null fracture model for materials that do not break.
 
 use crate::eos::{Eos, IdealGas, Murnaghan, Tillotson};
+use crate::fracture::Fracture;
 use crate::rheology::Rheology;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -14,6 +15,9 @@ pub struct Material {
     pub name: String,
     pub eos: Eos,
     pub rheology: Rheology,
+    /// The fracture model; absent in a file means none.
+    #[serde(default)]
+    pub fracture: Fracture,
 }
 
 /// Why a material's parameters cannot be used, naming the offending field by its path in a
@@ -37,6 +41,11 @@ pub enum MaterialError {
     /// The cut-off applies below ρ_limit ρ0 in expansion, so ρ_limit is a fraction of ρ0.
     #[error("eos.rho_limit: must lie strictly between 0 and 1 (got {value})")]
     RhoLimitOutOfRange { value: f64 },
+    /// Fracture works on the strain σ/E, which a gas or a fluid does not have.
+    #[error(
+        "fracture: grady_kipp needs a solid (an EOS with a bulk modulus and a rheology with a shear modulus)"
+    )]
+    FractureNeedsSolid,
 }
 
 impl MaterialError {
@@ -48,6 +57,7 @@ impl MaterialError {
             MaterialError::VaporisationOrder { .. } => "eos.u_cv",
             MaterialError::GammaNotAboveOne { .. } => "eos.gamma",
             MaterialError::RhoLimitOutOfRange { .. } => "eos.rho_limit",
+            MaterialError::FractureNeedsSolid => "fracture",
         }
     }
 }
@@ -81,7 +91,24 @@ impl Material {
             Eos::Murnaghan(m) => validate_murnaghan(m)?,
             Eos::IdealGas(g) => validate_ideal_gas(g)?,
         }
-        validate_rheology(&self.rheology)
+        validate_rheology(&self.rheology)?;
+        validate_fracture(self)
+    }
+}
+
+/// Grady–Kipp needs a Weibull distribution with k, m > 0, and a solid to break: the
+/// strain ε = σ/E needs a bulk modulus (a solid EOS) and a shear modulus.
+fn validate_fracture(m: &Material) -> Result<(), MaterialError> {
+    match m.fracture {
+        Fracture::None => Ok(()),
+        Fracture::GradyKipp(g) => {
+            positive("fracture.weibull_k", g.weibull_k)?;
+            positive("fracture.weibull_m", g.weibull_m)?;
+            if m.eos.bulk_modulus().is_none() || m.rheology.cold_shear_modulus() <= 0.0 {
+                return Err(MaterialError::FractureNeedsSolid);
+            }
+            Ok(())
+        }
     }
 }
 
@@ -149,6 +176,7 @@ fn validate_rheology(r: &Rheology) -> Result<(), MaterialError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::fracture::GradyKipp;
 
     fn basalt_like() -> Material {
         Material {
@@ -172,6 +200,7 @@ mod tests {
                 yield_stress: 3.5e9,
                 melt_energy: Some(3.4e6),
             },
+            fracture: Fracture::GradyKipp(GradyKipp { weibull_k: 1e61, weibull_m: 16.0 }),
         }
     }
 
@@ -191,6 +220,7 @@ mod tests {
             name: "air".into(),
             eos: Eos::IdealGas(IdealGas { gamma: 1.4 }),
             rheology: Rheology::Fluid,
+            fracture: Fracture::None,
         };
         assert_eq!(gas.validate(), Ok(()));
     }
@@ -228,6 +258,7 @@ mod tests {
             let m = Material {
                 eos: Eos::IdealGas(IdealGas { gamma: bad }),
                 rheology: Rheology::Fluid,
+                fracture: Fracture::None,
                 ..basalt_like()
             };
             assert_eq!(m.validate().unwrap_err().field(), "eos.gamma");

@@ -4,6 +4,7 @@
 //! inside a range, particles are in cell order. `id` keeps each particle's identity across
 //! that reordering.
 
+use crate::fracture::FlawTable;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
@@ -24,6 +25,14 @@ pub struct Particles {
     pub h: Vec<f64>,
     /// Deviatoric stress S (Pa), symmetric and traceless.
     pub stress: Vec<Matrix3<f64>>,
+    /// D^(1/3), the cube root of the scalar damage D ∈ [0, 1] (integrated in this form, as
+    /// Benz & Asphaug 1995 do, so that growth is linear in time).
+    pub damage_cbrt: Vec<f64>,
+    /// Number of activated flaws (never decreases).
+    pub active_flaws: Vec<u32>,
+    /// Every particle's flaws, by id (so reordering leaves the table alone). Empty means no
+    /// particle has flaws.
+    pub flaws: FlawTable,
     /// Index into the run's material list.
     pub material: Vec<u16>,
     /// Which body the particle belongs to (target, projectile, …).
@@ -64,6 +73,8 @@ impl Particles {
         self.energy.push(p.energy);
         self.h.push(p.h);
         self.stress.push(Matrix3::zeros());
+        self.damage_cbrt.push(0.0);
+        self.active_flaws.push(0);
         self.material.push(p.material);
         self.body.push(p.body);
     }
@@ -80,6 +91,8 @@ impl Particles {
         apply(&mut self.energy, order);
         apply(&mut self.h, order);
         apply(&mut self.stress, order);
+        apply(&mut self.damage_cbrt, order);
+        apply(&mut self.active_flaws, order);
         apply(&mut self.material, order);
         apply(&mut self.body, order);
         apply(&mut self.id, order);

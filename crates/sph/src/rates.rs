@@ -1,8 +1,10 @@
 //! The right-hand side: time derivatives of every evolved field (PHYSICS.md, "Equations").
 //!
 //! One evaluation is two passes:
-//! 1. per particle, per material range (dispatch outside the loop): EOS → P, c; the
-//!    signal speed c_sig = sqrt(c² + 4μ/(3ρ)); σ = −P I + S; the artificial-stress tensor;
+//! 1. per particle, per material range (dispatch outside the loop): EOS → P, c; damage
+//!    (P ← (1 − D)P in tension, S ← (1 − D)S), σ = −P I + S; the signal speed
+//!    c_sig = sqrt(c² + 4μ(1 − D)/(3ρ)); flaw activation from σ_max and the damage growth
+//!    rate; the artificial-stress tensor;
 //! 2. one gather pass over neighbours (each particle sums over its own partners, in the
 //!    fixed order of the cell grid), accumulating continuity, the correction matrix M, the
 //!    velocity gradient, the work sum of the energy equation, momentum with artificial
@@ -14,6 +16,10 @@ use crate::artificial_stress;
 use crate::artificial_viscosity::pi_ab;
 use crate::config::RunConfig;
 use crate::domain::Domain;
+use crate::fracture::{
+    active_flaws, damage_cap, damage_growth_rate, damaged_pressure, largest_principal_value, young_modulus,
+    Fracture,
+};
 use crate::material::Material;
 use crate::neighbours::NeighbourList;
 use crate::particles::Particles;
@@ -37,6 +43,10 @@ pub struct ParticleRate {
     pub dh: f64,
     /// dS/dt.
     pub dstress: Matrix3<f64>,
+    /// d(D^(1/3))/dt (zero for particles with too few neighbours, or at their cap).
+    pub ddamage_cbrt: f64,
+    /// Activated flaws at this state (never fewer than the stored count).
+    pub active_flaws: u32,
     /// The velocity gradient (∇v)^{αβ} = ∂v^α/∂x^β, corrected where the correction applies.
     pub grad_v: Matrix3<f64>,
     /// Number of neighbours.
@@ -53,6 +63,7 @@ pub struct ParticleRate {
 #[derive(Clone, Debug, Default)]
 pub struct Rates {
     pub particle: Vec<ParticleRate>,
+    /// The pressure used: the EOS value, with tension reduced by (1 − D).
     pub pressure: Vec<f64>,
     pub sound_speed: Vec<f64>,
 }
@@ -80,23 +91,62 @@ struct Partner {
     sigma_over_rho2: Matrix3<f64>,
 }
 
-/// Per-particle quantities of pass 1 that neighbours read in pass 2.
+/// Per-particle quantities of pass 1.
 struct PassOne {
+    /// The damage-reduced pressure.
     pressure: Vec<f64>,
     sound_speed: Vec<f64>,
-    signal_speed: Vec<f64>,
-    shear_modulus: Vec<f64>,
-    /// σ_a/ρ_a².
-    sigma_over_rho2: Vec<Matrix3<f64>>,
+    local: Vec<Local>,
     /// Artificial-stress tensors R_a, when on.
     art_stress: Option<Vec<Matrix3<f64>>>,
+}
+
+/// What pass 1 finds for one particle.
+#[derive(Clone, Copy)]
+struct Local {
+    /// c_sig = sqrt(c² + 4μ(1 − D)/(3ρ)).
+    signal_speed: f64,
+    /// μ at the particle's energy (Hooke's law evolves S with the intact modulus; damage
+    /// acts on the stress that is used).
+    shear_modulus: f64,
+    /// σ/ρ² with the damage-reduced σ = −P_D I + (1 − D) S.
+    sigma_over_rho2: Matrix3<f64>,
+    /// Activated flaws, at least the stored count.
+    active_flaws: u32,
+    /// d(D^(1/3))/dt before the neighbour-count rule.
+    damage_rate: f64,
+}
+
+/// The constants of a fracturing material: the Weibull model, K, the cold μ and E.
+#[derive(Clone, Copy)]
+struct FractureConstants {
+    bulk_modulus: f64,
+    shear_modulus: f64,
+    young_modulus: f64,
+}
+
+impl FractureConstants {
+    fn of(mat: &Material) -> Option<Self> {
+        match mat.fracture {
+            Fracture::None => None,
+            Fracture::GradyKipp(_) => {
+                let bulk_modulus = mat.eos.bulk_modulus()?;
+                let shear_modulus = mat.rheology.cold_shear_modulus();
+                Some(Self {
+                    bulk_modulus,
+                    shear_modulus,
+                    young_modulus: young_modulus(bulk_modulus, shear_modulus),
+                })
+            }
+        }
+    }
 }
 
 fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
     let n = p.len();
     let mut pressure = vec![0.0; n];
     let mut sound_speed = vec![0.0; n];
-    let mut shear_modulus = vec![0.0; n];
+    let mut local = Vec::with_capacity(n);
     for (mat, range) in ctx.materials.iter().zip(ctx.ranges) {
         let r = range.clone();
         mat.eos.evaluate_range(
@@ -106,26 +156,53 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
             &mut sound_speed[r.clone()],
         );
         let rheology = mat.rheology;
-        shear_modulus[r.clone()]
-            .par_iter_mut()
-            .zip(p.energy[r].par_iter())
-            .for_each(|(mu, &u)| *mu = rheology.shear_modulus(u));
+        let fracture = FractureConstants::of(mat);
+        let (pressure, sound_speed) = (&pressure, &sound_speed);
+        local.par_extend(r.into_par_iter().map(move |a| {
+            let rho = p.density[a];
+            let dcbrt = p.damage_cbrt[a];
+            let damage = dcbrt * dcbrt * dcbrt;
+            let shear_modulus = rheology.shear_modulus(p.energy[a]);
+            let sigma =
+                p.stress[a] * (1.0 - damage) - Matrix3::identity() * damaged_pressure(pressure[a], damage);
+            let signal_speed =
+                (sound_speed[a].powi(2) + 4.0 * shear_modulus * (1.0 - damage) / (3.0 * rho)).sqrt();
+            let mut active = p.active_flaws[a];
+            let mut damage_rate = 0.0;
+            if let Some(fc) = fracture {
+                let thresholds = p.flaws.of(p.id[a]);
+                let sigma_max = largest_principal_value(&sigma);
+                active = active_flaws(thresholds, sigma_max, damage, fc.young_modulus, active);
+                let cap = damage_cap(active, thresholds.len() as u32);
+                damage_rate =
+                    damage_growth_rate(active, dcbrt, cap, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
+            }
+            Local {
+                signal_speed,
+                shear_modulus,
+                sigma_over_rho2: sigma / (rho * rho),
+                active_flaws: active,
+                damage_rate,
+            }
+        }));
     }
-    let signal_speed: Vec<f64> = (0..n)
-        .into_par_iter()
-        .map(|a| (sound_speed[a].powi(2) + 4.0 * shear_modulus[a] / (3.0 * p.density[a])).sqrt())
-        .collect();
-    let sigma: Vec<Matrix3<f64>> =
-        (0..n).into_par_iter().map(|a| p.stress[a] - Matrix3::identity() * pressure[a]).collect();
+    for (mat, range) in ctx.materials.iter().zip(ctx.ranges) {
+        if mat.fracture != Fracture::None {
+            pressure[range.clone()].par_iter_mut().zip(&p.damage_cbrt[range.clone()]).for_each(|(pr, &d)| {
+                *pr = damaged_pressure(*pr, d * d * d);
+            });
+        }
+    }
     let art_stress = ctx.config.artificial_stress.map(|cfg| {
         (0..n)
             .into_par_iter()
-            .map(|a| artificial_stress::tensor(&sigma[a], p.density[a], cfg.epsilon))
+            .map(|a| {
+                let rho = p.density[a];
+                artificial_stress::tensor(&(local[a].sigma_over_rho2 * (rho * rho)), rho, cfg.epsilon)
+            })
             .collect()
     });
-    let sigma_over_rho2 =
-        sigma.into_par_iter().enumerate().map(|(a, s)| s / (p.density[a] * p.density[a])).collect();
-    PassOne { pressure, sound_speed, signal_speed, shear_modulus, sigma_over_rho2, art_stress }
+    PassOne { pressure, sound_speed, local, art_stress }
 }
 
 /// Evaluates every time derivative of `p`. `candidates` must hold, for every particle, at
@@ -149,8 +226,8 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
             volume: p.mass[b] / p.density[b],
             density: p.density[b],
             h: p.h[b],
-            signal_speed: one.signal_speed[b],
-            sigma_over_rho2: one.sigma_over_rho2[b],
+            signal_speed: one.local[b].signal_speed,
+            sigma_over_rho2: one.local[b].sigma_over_rho2,
         })
         .collect();
     let particle = (0..p.len())
@@ -227,7 +304,9 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
                     }
                 }
             }
-            let mu = one.shear_modulus[a];
+            let mu = one.local[a].shear_modulus;
+            let ddamage_cbrt =
+                if count as usize >= cfg.min_neighbours { one.local[a].damage_rate } else { 0.0 };
             let dstress = if mu > 0.0 { stress_rate(&grad_v, &p.stress[a], mu) } else { Matrix3::zeros() };
             let denergy = du_stress + du_av;
             let dh = if cfg.variable_h { -p.h[a] * ddensity / (3.0 * rho_a) } else { 0.0 };
@@ -242,6 +321,8 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
                 denergy,
                 dh,
                 dstress,
+                ddamage_cbrt,
+                active_flaws: one.local[a].active_flaws,
                 grad_v,
                 neighbours: count,
                 max_av_mu,

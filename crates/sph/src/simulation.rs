@@ -4,6 +4,7 @@ use crate::config::RunConfig;
 use crate::diagnostics::Diagnostics;
 use crate::domain::Domain;
 use crate::error::SphError;
+use crate::fracture::{damage_cap, FlawTable};
 use crate::material::Material;
 use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
@@ -11,6 +12,9 @@ use crate::rates::{evaluate, Context, Rates};
 use crate::rheology::von_mises;
 use rayon::prelude::*;
 use std::ops::{ControlFlow, Range};
+
+/// The largest change of D^(1/3) in one step (PHYSICS.md "Time integration").
+const MAX_DAMAGE_CBRT_CHANGE: f64 = 0.1;
 
 /// What limited a time step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -20,6 +24,7 @@ pub enum StepLimit {
     Density,
     Energy,
     Stress,
+    Damage,
     MaxDt,
     EndTime,
 }
@@ -32,6 +37,7 @@ impl StepLimit {
             StepLimit::Density => "density rate",
             StepLimit::Energy => "energy rate",
             StepLimit::Stress => "stress rate",
+            StepLimit::Damage => "damage rate",
             StepLimit::MaxDt => "max_dt",
             StepLimit::EndTime => "end time",
         }
@@ -94,6 +100,10 @@ impl Simulation {
         config: RunConfig,
         domain: Domain,
     ) -> Result<Self, SphError> {
+        let mut particles = particles;
+        if particles.flaws.is_empty() {
+            particles.flaws = FlawTable::without_flaws(particles.len());
+        }
         validate(&particles, &materials, &config)?;
         let mut sim = Self {
             particles,
@@ -275,9 +285,15 @@ impl Simulation {
                     }
                 });
         }
+        let p = &mut self.particles;
+        let flaws = &p.flaws;
+        p.damage_cbrt.par_iter_mut().zip(&p.active_flaws).zip(&p.id).for_each(|((d, &act), &id)| {
+            let n_flaws = if flaws.is_empty() { 0 } else { flaws.of(id).len() as u32 };
+            *d = d.clamp(0.0, damage_cap(act, n_flaws));
+        });
         let domain = self.domain;
-        self.particles.pos.par_iter_mut().for_each(|x| domain.wrap(x));
-        check_finite(&self.particles, time)
+        p.pos.par_iter_mut().for_each(|x| domain.wrap(x));
+        check_finite(p, time)
     }
 
     /// dt from PHYSICS.md "Time integration": the minimum over particles of the Courant
@@ -332,6 +348,10 @@ impl Simulation {
                             for k in 0..9 {
                                 consider(rate(s[k], r.dstress[k], f), StepLimit::Stress);
                             }
+                        }
+                        // D^(1/3) changes by at most 0.1 per step; the rate is zero at the cap.
+                        if r.ddamage_cbrt > 0.0 {
+                            consider(MAX_DAMAGE_CBRT_CHANGE / r.ddamage_cbrt, StepLimit::Damage);
                         }
                     }
                     (best, courant, r.neighbours as u64)
@@ -392,19 +412,24 @@ fn advance(p: &mut Particles, y0: &Particles, r0: &Rates, r1: Option<&Rates>, dt
             m.denergy += y.denergy;
             m.dh += y.dh;
             m.dstress += y.dstress;
+            m.ddamage_cbrt += y.ddamage_cbrt;
+            m.active_flaws = y.active_flaws.max(x.active_flaws);
             (m, 0.5 * dt)
         }
     };
-    let Particles { pos, vel, density, energy, h, stress, .. } = p;
+    let Particles { pos, vel, density, energy, h, stress, damage_cbrt, active_flaws, .. } = p;
     pos.par_iter_mut()
         .zip(vel.par_iter_mut())
         .zip(density.par_iter_mut())
         .zip(energy.par_iter_mut())
         .zip(h.par_iter_mut())
         .zip(stress.par_iter_mut())
+        .zip(damage_cbrt.par_iter_mut().zip(active_flaws.par_iter_mut()))
         .enumerate()
-        .for_each(|(a, (((((x, v), rho), u), h), s))| {
+        .for_each(|(a, ((((((x, v), rho), u), h), s), (d, act)))| {
             let (r, f) = rate(a);
+            *d = y0.damage_cbrt[a] + r.ddamage_cbrt * f;
+            *act = r.active_flaws;
             *x = y0.pos[a] + r.dpos * f;
             *v = y0.vel[a] + r.dvel * f;
             *rho = y0.density[a] + r.ddensity * f;
@@ -422,17 +447,19 @@ fn check_finite(p: &Particles, time: f64) -> Result<(), SphError> {
             && p.density[a].is_finite()
             && p.energy[a].is_finite()
             && p.h[a].is_finite()
-            && p.stress[a].iter().all(|x| x.is_finite()))
+            && p.stress[a].iter().all(|x| x.is_finite())
+            && p.damage_cbrt[a].is_finite())
     });
     let Some(a) = bad else { return Ok(()) };
     let first_bad = |v: &[f64]| v.iter().copied().find(|x| !x.is_finite());
-    let fields: [(&'static str, Option<f64>); 6] = [
+    let fields: [(&'static str, Option<f64>); 7] = [
         ("position", first_bad(p.pos[a].as_slice())),
         ("velocity", first_bad(p.vel[a].as_slice())),
         ("density", first_bad(&[p.density[a]])),
         ("energy", first_bad(&[p.energy[a]])),
         ("smoothing length", first_bad(&[p.h[a]])),
         ("stress", first_bad(p.stress[a].as_slice())),
+        ("damage", first_bad(&[p.damage_cbrt[a]])),
     ];
     let (field, value) =
         fields.into_iter().find_map(|(f, v)| v.map(|v| (f, v))).unwrap_or(("state", f64::NAN));
@@ -451,9 +478,23 @@ fn validate(p: &Particles, materials: &[Material], config: &RunConfig) -> Result
         p.material.len(),
         p.body.len(),
         p.id.len(),
+        p.damage_cbrt.len(),
+        p.active_flaws.len(),
     ];
     if lens.iter().any(|&l| l != n) {
         return Err(SphError::InvalidSetup("particle fields have different lengths".into()));
+    }
+    if let Some(&bad) = p.id.iter().find(|&&id| id as usize >= p.flaws.len()) {
+        return Err(SphError::InvalidSetup(format!(
+            "particle id {bad} has no row in the flaw table ({} rows)",
+            p.flaws.len()
+        )));
+    }
+    if let Some(a) = (0..n).find(|&a| !(0.0..=1.0).contains(&p.damage_cbrt[a])) {
+        return Err(SphError::InvalidSetup(format!(
+            "particle {}: damage must lie in [0, 1], got D^(1/3) = {}",
+            p.id[a], p.damage_cbrt[a]
+        )));
     }
     if materials.len() > u16::MAX as usize {
         return Err(SphError::InvalidSetup("too many materials".into()));

@@ -1,0 +1,190 @@
+//! The Grady–Kipp damage model as PHYSICS.md ("Fracture") fixes it: explicit Weibull
+//! flaws, activation by the largest principal strain, growth at 0.4 c_L / R_s up to
+//! n_act/n_flaws, and the (1 − D) reduction of tension and shear.
+
+mod common;
+
+use nalgebra::{Matrix3, Vector3};
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+use sph::fracture::{seed_flaws, young_modulus, FlawTable, GradyKipp};
+use sph::{Domain, Fracture, Material, Particles, RunConfig, Simulation};
+
+/// ε_j = (j/(k V))^(1/m).
+fn threshold(j: usize, k: f64, m: f64, volume: f64) -> f64 {
+    (j as f64 / (k * volume)).powf(1.0 / m)
+}
+
+#[test]
+fn flaw_count_thresholds_and_seed_reproduce() {
+    let (n, volume, k, m) = (5000usize, 3.7, 5e34, 8.5);
+    let lists = seed_flaws(n, volume, k, m, &mut Pcg64::seed_from_u64(42));
+    let n_f = ((n as f64) * (n as f64).ln()).floor() as usize;
+    let empty_after_draws = {
+        // Particles that got no flaw in the first n_f draws each get one more: the total is
+        // n_f plus the number of particles whose only flaw has j > n_f.
+        let last = threshold(n_f, k, m, volume);
+        lists.iter().filter(|l| l.len() == 1 && l[0] > last).count()
+    };
+    let total: usize = lists.iter().map(Vec::len).sum();
+    assert_eq!(total, n_f + empty_after_draws);
+    assert!(lists.iter().all(|l| !l.is_empty()), "every particle has a flaw");
+    let mut all: Vec<f64> = lists.iter().flatten().copied().collect();
+    all.sort_by(f64::total_cmp);
+    for (j, t) in all.iter().enumerate() {
+        assert_eq!(*t, threshold(j + 1, k, m, volume), "threshold {j} follows ε_j exactly");
+    }
+    for l in &lists {
+        assert!(l.windows(2).all(|w| w[0] < w[1]), "each list ascends");
+    }
+    let again = seed_flaws(n, volume, k, m, &mut Pcg64::seed_from_u64(42));
+    assert_eq!(lists, again, "a fixed seed reproduces the flaws bit for bit");
+    let other = seed_flaws(n, volume, k, m, &mut Pcg64::seed_from_u64(43));
+    assert_ne!(lists, other);
+}
+
+fn fracturing_basalt() -> Material {
+    let mut m = common::elastic(common::basalt());
+    m.fracture = Fracture::GradyKipp(GradyKipp { weibull_k: 5e34, weibull_m: 8.5 });
+    m
+}
+
+/// A cube of basalt at rest, with explicit flaws on the particle nearest the centre.
+fn cube_with_flawed_centre(flaws: &[f64]) -> (Simulation, usize) {
+    let m = fracturing_basalt();
+    let rho0 = m.eos.reference_density().unwrap();
+    let mut p = Particles::default();
+    let dx = 0.01;
+    let points = sph::lattice::cubic_points(Vector3::repeat(-0.05), Vector3::repeat(0.05), dx, |_| true);
+    sph::lattice::push_uniform(
+        &mut p,
+        &points,
+        &sph::lattice::Uniform {
+            dx,
+            h_over_dx: 1.2,
+            density: rho0,
+            energy: 0.0,
+            velocity: Vector3::zeros(),
+            material: 0,
+            body: 0,
+        },
+    );
+    let centre = (0..p.len()).min_by(|&a, &b| p.pos[a].norm().total_cmp(&p.pos[b].norm())).unwrap();
+    let mut lists = vec![Vec::new(); p.len()];
+    lists[centre] = flaws.to_vec();
+    p.flaws = FlawTable::from_lists(&lists);
+    let id = p.id[centre];
+    let sim = Simulation::new(p, vec![m], RunConfig::default(), Domain::open()).unwrap();
+    let index = sim.particles().id.iter().position(|&i| i == id).unwrap();
+    (sim, index)
+}
+
+/// Imposes a uniaxial deviatoric stress σ_xx = s (S = diag(2s/3, −s/3, −s/3) at P = −s/3,
+/// i.e. σ = diag(s, 0, 0)) on every particle; the EOS pressure is set through the density.
+fn impose_uniaxial_tension(sim: &mut Simulation, s: f64) {
+    let m = sim.materials()[0].clone();
+    let rho0 = m.eos.reference_density().unwrap();
+    // Find ρ with P(ρ, 0) = −s/3 by bisection on the monotone cold curve.
+    let target = -s / 3.0;
+    let (mut lo, mut hi) = (0.95 * rho0, rho0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if m.eos.pressure_sound_speed_from_density_energy(mid, 0.0).pressure < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    let p = sim.particles_mut();
+    for a in 0..p.len() {
+        p.density[a] = 0.5 * (lo + hi);
+        p.stress[a] = Matrix3::from_diagonal(&Vector3::new(2.0 * s / 3.0, -s / 3.0, -s / 3.0));
+    }
+}
+
+/// No flaw activates until σ_max/((1 − D)E) crosses the weakest threshold; found here
+/// within 1% by raising the imposed tension in steps of 0.2%. After activation the growth
+/// rate is n_act · 0.4 c_L / R_s (R_s = h) to 1e-6 (rounding only).
+#[test]
+fn activation_threshold_and_growth_rate() {
+    let m = fracturing_basalt();
+    let k = m.eos.bulk_modulus().unwrap();
+    let mu = m.rheology.cold_shear_modulus();
+    let e = young_modulus(k, mu);
+    let flaws = [1e-4, 2e-4, 4e-4];
+    let (mut sim, c) = cube_with_flawed_centre(&flaws);
+    let mut activated_at = None;
+    for i in 0..1000 {
+        let s = e * 0.5e-4 * (1.0 + 0.002 * i as f64);
+        impose_uniaxial_tension(&mut sim, s);
+        let rates = sim.rates().unwrap();
+        let r = rates.particle[c];
+        if r.active_flaws > 0 {
+            activated_at = Some((s, r));
+            break;
+        }
+        assert_eq!(r.ddamage_cbrt, 0.0, "no growth before activation");
+    }
+    let (s, r) = activated_at.expect("the weakest flaw activates");
+    // The stress used is σ = −P_eos I + S with P_eos = −s/3 to bisection precision.
+    let strain = s / e;
+    assert!((strain / flaws[0] - 1.0).abs() < 0.01, "activated at ε = {strain}, weakest flaw {}", flaws[0]);
+    assert_eq!(r.active_flaws, 1);
+    let rho = sim.particles().density[c];
+    let h = sim.particles().h[c];
+    let expected = 0.4 * ((k + 4.0 * mu / 3.0) / rho).sqrt() / h;
+    assert!((r.ddamage_cbrt / expected - 1.0).abs() < 1e-6, "rate {} vs {expected}", r.ddamage_cbrt);
+}
+
+/// D stops at n_act/n_flaws: with one of three flaws active, a step cannot take D above 1/3.
+#[test]
+fn damage_stops_at_its_cap() {
+    let m = fracturing_basalt();
+    let e = young_modulus(m.eos.bulk_modulus().unwrap(), m.rheology.cold_shear_modulus());
+    let (mut sim, c) = cube_with_flawed_centre(&[1e-4, 1e-2, 2e-2]);
+    impose_uniaxial_tension(&mut sim, 2e-4 * e);
+    let cap = (1.0f64 / 3.0).cbrt();
+    sim.particles_mut().damage_cbrt[c] = cap - 1e-3;
+    sim.step(1e-6).unwrap();
+    let p = sim.particles();
+    assert_eq!(p.active_flaws[c], 1);
+    assert!(p.damage_cbrt[c] <= cap, "D^(1/3) = {} above the cap {cap}", p.damage_cbrt[c]);
+    assert!(p.damage_cbrt[c] > cap - 1e-3, "damage grew");
+}
+
+/// The pressure used is (1 − D) P in tension and P in compression (to rounding).
+#[test]
+fn damage_reduces_tension_and_shear() {
+    let (mut sim, c) = cube_with_flawed_centre(&[1.0]);
+    let m = sim.materials()[0].clone();
+    let rho0 = m.eos.reference_density().unwrap();
+    for (rho, tension) in [(0.999 * rho0, true), (1.001 * rho0, false)] {
+        let p_eos = m.eos.pressure_sound_speed_from_density_energy(rho, 0.0).pressure;
+        assert_eq!(p_eos < 0.0, tension);
+        let p = sim.particles_mut();
+        for a in 0..p.len() {
+            p.density[a] = rho;
+        }
+        let d: f64 = 0.6;
+        p.damage_cbrt[c] = d.cbrt();
+        let damage = p.damage_cbrt[c].powi(3);
+        let rates = sim.rates().unwrap();
+        let expected = if tension { (1.0 - damage) * p_eos } else { p_eos };
+        assert!((rates.pressure[c] - expected).abs() <= 1e-12 * p_eos.abs());
+    }
+}
+
+/// A fully damaged cube pulled apart carries no tension: particles with D = 1 feel no
+/// pressure gradient from tension and no deviatoric stress.
+#[test]
+fn fully_damaged_material_carries_no_tension() {
+    let (mut sim, _) = cube_with_flawed_centre(&[1.0]);
+    impose_uniaxial_tension(&mut sim, 1e8);
+    {
+        let p = sim.particles_mut();
+        p.damage_cbrt.iter_mut().for_each(|d| *d = 1.0);
+    }
+    let rates = sim.rates().unwrap();
+    assert!(rates.pressure.iter().all(|&pr| pr == 0.0), "no tension at D = 1");
+    assert!(rates.particle.iter().all(|r| r.dvel.norm() == 0.0), "no force from a fully damaged solid");
+}
