@@ -6,4 +6,5 @@
 //! or sqlx; the `collide` package is the glue that reads files, parses command lines and
 //! serves HTTP around it.
 
+pub mod bodies;
 pub mod materials;

@@ -64,3 +64,34 @@ pub fn push_uniform(p: &mut Particles, points: &[Vector3<f64>], u: &Uniform) {
         });
     }
 }
+
+/// Points of a hexagonal close-packed lattice filling the box [lo, hi) and accepted by
+/// `inside`, with the same volume per particle as a simple cubic lattice of spacing `dx`
+/// (nearest-neighbour distance a = 2^(1/6) dx, since HCP has a³/√2 per site), so that the
+/// particle mass stays ρ Δx³.
+pub fn hcp_points(
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
+    dx: f64,
+    inside: impl Fn(&Vector3<f64>) -> bool,
+) -> Vec<Vector3<f64>> {
+    let a = 2f64.powf(1.0 / 6.0) * dx;
+    let row = a * 3f64.sqrt() / 2.0;
+    let layer = a * (2.0f64 / 3.0).sqrt();
+    let count = |k: usize, step: f64| ((hi[k] - lo[k]) / step).ceil() as usize + 1;
+    let (nx, ny, nz) = (count(0, a), count(1, row), count(2, layer));
+    let mut out = Vec::new();
+    for k in 0..nz {
+        for j in 0..ny {
+            for i in 0..nx {
+                let shift_x = if (j + k) % 2 == 1 { 0.5 * a } else { 0.0 };
+                let shift_y = if k % 2 == 1 { row / 3.0 } else { 0.0 };
+                let x = lo + Vector3::new(i as f64 * a + shift_x, j as f64 * row + shift_y, k as f64 * layer);
+                if x.iter().zip(hi.iter()).all(|(c, h)| c < h) && inside(&x) {
+                    out.push(x);
+                }
+            }
+        }
+    }
+    out
+}
