@@ -7,8 +7,10 @@
 
 use serde::de::DeserializeOwned;
 use sph::eos::Eos;
+use sph::fracture::GradyKipp;
 use sph::material::MaterialError;
-use sph::{Material, Rheology};
+use sph::{Fracture, Material, Rheology};
+use std::collections::BTreeMap;
 use thiserror::Error;
 
 /// The built-in materials as (name, TOML text), in the order they are listed to users.
@@ -42,6 +44,10 @@ pub enum MaterialLoadError {
     /// The file parses, but a value lies outside its model's range.
     #[error("{origin}: {error}")]
     Invalid { origin: String, error: MaterialError },
+    /// A scenario asked for a Weibull set the material file does not name (or for any set,
+    /// of a material that does not fracture).
+    #[error("{origin}: no Weibull set `{set}` (known: {})", if known.is_empty() { "none, the material does not fracture".to_string() } else { known.join(", ") })]
+    UnknownWeibullSet { origin: String, set: String, known: Vec<String> },
     /// Not a built-in name, and no readable file of that name either.
     #[error("`{name}` is neither a built-in material ({}) nor a readable material file: {error}", builtin_names().collect::<Vec<_>>().join(", "))]
     NotFound { name: String, error: std::io::Error },
@@ -55,15 +61,75 @@ pub fn builtin(name: &str) -> Option<Material> {
     })
 }
 
+/// The name under which a material file's own `[fracture]` Weibull parameters are chosen.
+pub const DEFAULT_WEIBULL_SET: &str = "seed";
+
 /// Parses a material from TOML `text` and validates it. `origin` (a file path, or a
-/// description) prefixes every error message.
+/// description) prefixes every error message. Named alternative Weibull sets
+/// (`[weibull_sets.<name>]`) are checked and set aside; [`from_toml_str_with_weibull`] picks
+/// one.
 pub fn from_toml_str(text: &str, origin: &str) -> Result<Material, MaterialLoadError> {
+    from_toml_str_with_weibull(text, origin, None)
+}
+
+/// As [`from_toml_str`], with the fracture model's Weibull parameters replaced by the named
+/// set (`seed` is the file's own `[fracture]` values).
+pub fn from_toml_str_with_weibull(
+    text: &str,
+    origin: &str,
+    set: Option<&str>,
+) -> Result<Material, MaterialLoadError> {
+    let toml_error = |text: &str, error: toml::de::Error| MaterialLoadError::Toml {
+        origin: origin.to_string(),
+        key: bad_key(text, error.message()),
+        error: Box::new(error),
+    };
+    let mut document: toml::Table = text.parse().map_err(|e| toml_error(text, e))?;
+    let sets = document.remove("weibull_sets");
+    let material_text;
+    let material_text = if sets.is_some() {
+        material_text = toml::to_string(&document).expect("a parsed table serialises");
+        material_text.as_str()
+    } else {
+        text
+    };
+    let sets: BTreeMap<String, GradyKipp> = match sets {
+        Some(v) => v.try_into().map_err(|e| toml_error(text, e))?,
+        None => BTreeMap::new(),
+    };
+    let mut material = parse_material(material_text, origin)?;
+    match set {
+        None | Some(DEFAULT_WEIBULL_SET) => {}
+        Some(name) => {
+            let Some(weibull) = sets.get(name) else {
+                return Err(MaterialLoadError::UnknownWeibullSet {
+                    origin: origin.to_string(),
+                    set: name.to_string(),
+                    known: std::iter::once(DEFAULT_WEIBULL_SET.to_string())
+                        .chain(sets.keys().cloned())
+                        .collect(),
+                });
+            };
+            if material.fracture == Fracture::None {
+                return Err(MaterialLoadError::UnknownWeibullSet {
+                    origin: origin.to_string(),
+                    set: name.to_string(),
+                    known: Vec::new(),
+                });
+            }
+            material.fracture = Fracture::GradyKipp(*weibull);
+        }
+    }
+    material.validate().map_err(|error| MaterialLoadError::Invalid { origin: origin.to_string(), error })?;
+    Ok(material)
+}
+
+fn parse_material(text: &str, origin: &str) -> Result<Material, MaterialLoadError> {
     let material: Material = toml::from_str(text).map_err(|error| MaterialLoadError::Toml {
         origin: origin.to_string(),
         key: bad_key(text, error.message()),
         error: Box::new(error),
     })?;
-    material.validate().map_err(|error| MaterialLoadError::Invalid { origin: origin.to_string(), error })?;
     Ok(material)
 }
 
@@ -115,12 +181,17 @@ fn bad_key_in<T: DeserializeOwned>(table: &toml::Table, message: &str) -> Option
 /// path. Built-in names win: a file called `basalt` in the working directory is reached as
 /// `./basalt`.
 pub fn load(name_or_path: &str) -> Result<Material, MaterialLoadError> {
-    if let Some(material) = builtin(name_or_path) {
-        return Ok(material);
+    load_with_weibull(name_or_path, None)
+}
+
+/// As [`load`], with the named Weibull set (None or `seed`: the file's own).
+pub fn load_with_weibull(name_or_path: &str, set: Option<&str>) -> Result<Material, MaterialLoadError> {
+    if let Some((n, text)) = BUILTINS.iter().find(|(n, _)| *n == name_or_path) {
+        return from_toml_str_with_weibull(text, &format!("built-in material `{n}`"), set);
     }
     let text = std::fs::read_to_string(name_or_path)
         .map_err(|error| MaterialLoadError::NotFound { name: name_or_path.to_string(), error })?;
-    from_toml_str(&text, name_or_path)
+    from_toml_str_with_weibull(&text, name_or_path, set)
 }
 
 #[cfg(test)]
@@ -136,6 +207,26 @@ mod tests {
         }
         assert_eq!(builtin_names().count(), 3);
         assert!(builtin("granite").is_none());
+    }
+
+    /// PHYSICS.md's Weibull sets: basalt seed (Nakamura et al. 2007) m = 16, k = 1e61;
+    /// BA94 m = 8.5, k = 5e34; BA99 m = 9, k = 4e35; ice seed (Lange et al. 1984) m = 9.1,
+    /// k = 1e46; BA99 m = 9.6, k = 1.4e38; lucite does not fracture.
+    #[test]
+    fn weibull_sets_are_the_physics_md_values() {
+        let set = |name: &str, s: &str| match load_with_weibull(name, Some(s)).unwrap().fracture {
+            Fracture::GradyKipp(g) => (g.weibull_m, g.weibull_k),
+            Fracture::None => panic!("{name} fractures"),
+        };
+        assert_eq!(set("basalt", "seed"), (16.0, 1e61));
+        assert_eq!(set("basalt", "ba94"), (8.5, 5e34));
+        assert_eq!(set("basalt", "ba99"), (9.0, 4e35));
+        assert_eq!(set("ice", "seed"), (9.1, 1e46));
+        assert_eq!(set("ice", "ba99"), (9.6, 1.4e38));
+        assert_eq!(builtin("lucite").unwrap().fracture, Fracture::None);
+        let e = load_with_weibull("ice", Some("ba94")).unwrap_err().to_string();
+        assert!(e.contains("no Weibull set `ba94`") && e.contains("seed, ba99"), "{e}");
+        assert!(load_with_weibull("lucite", Some("ba94")).is_err());
     }
 
     #[test]

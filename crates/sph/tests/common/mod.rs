@@ -3,11 +3,15 @@
 
 use sph::Material;
 
-/// A material from the project's `materials/` library (the single source of its values).
+/// A material from the project's `materials/` library (the single source of its values),
+/// with the file's own fracture parameters; the named alternative Weibull sets, which the
+/// `impact` crate's library reads, are set aside.
 pub fn material(name: &str) -> Material {
     let path = format!("{}/../../materials/{name}.toml", env!("CARGO_MANIFEST_DIR"));
     let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    toml::from_str(&text).unwrap_or_else(|e| panic!("{path}: {e}"))
+    let mut table: toml::Table = text.parse().unwrap_or_else(|e| panic!("{path}: {e}"));
+    table.remove("weibull_sets");
+    table.try_into().unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
 pub fn basalt() -> Material {
