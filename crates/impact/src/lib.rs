@@ -8,3 +8,4 @@
 
 pub mod bodies;
 pub mod materials;
+pub mod scenario;

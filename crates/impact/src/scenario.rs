@@ -1,0 +1,688 @@
+//! Scenario files: bodies, materials, an impact, resolution, times and run-config
+//! overrides, in TOML, turned into the initial conditions of a run.
+//!
+//! The schema (every key; `#` marks the optional ones):
+//!
+//! ```toml
+//! name = "maindl2013_impact"
+//! description = "…"                 # free text
+//! end_time = 84e-3                  # s after first contact (t = 0 is first contact)
+//! output_times = [0.6e-3, 84e-3]    # s after first contact, ascending, ≤ end_time; default [end_time]
+//! self_gravity = false              # accepted now, honoured when self-gravity lands
+//! seed = 1                          # flaw RNG seed (default 1)
+//!
+//! [resolution]
+//! spacing = 0.30                    # lattice spacing Δx (m), the same in every body …
+//! particles = { body = "target", count = 10585 }   # … or the spacing that gives this count
+//! lattice = "simple_cubic"          # or "hexagonal_close_packed"
+//!
+//! [run]                             # RunConfig overrides (sph::RunConfig field names)
+//! courant = 0.3
+//!
+//! [[bodies]]
+//! name = "target"
+//! shape = { spheroid = [10.0, 5.0, 5.0] }         # or { sphere = 3.0 } (m)
+//! material = "basalt"               # built-in name or material file; or `layers` below
+//! weibull = "seed"                  # named Weibull set of the material ("seed", "ba94", "ba99")
+//! position = [0.0, 0.0, 0.0]        # m (default 0)
+//! velocity = [0.0, 0.0, 0.0]        # m/s (default 0)
+//! energy = 0.0                      # J/kg (default 0)
+//! lattice_phase = [0.5, 0.5, 0.5]   # lattice nodes at (i + phase) Δx from the centre
+//! # layers = [{ material = "basalt", mass_fraction = 0.7 }, { material = "ice", mass_fraction = 0.3 }]
+//! # single_particle = { mass = 2e-4 }   # one particle with h = its radius, no flaws
+//!
+//! [impact]                          # places `projectile` so that it first touches `target` at t = 0
+//! target = "target"
+//! projectile = "projectile"
+//! speed = 1000.0                    # m/s relative to the target
+//! direction = [-1.0, 0.0, 0.0]      # flight direction of the projectile
+//! impact_parameter = 3.0            # m between the centre lines …
+//! # angle_deg = 30.0                # … or the angle from the surface normal (spheres): b = (R_t + R_p) sin θ
+//! offset_direction = [0.0, 1.0, 0.0]   # the side the offset goes to
+//! ```
+
+use crate::bodies::{
+    lattice_body, spacing_for_count, Lattice, LatticePhase, Layer, Shape, CENTRED_BETWEEN_NODES,
+};
+use crate::materials::{load_with_weibull, MaterialLoadError};
+use nalgebra::Vector3;
+use rand::SeedableRng;
+use rand_pcg::Pcg64;
+use serde::{Deserialize, Serialize};
+use sph::fracture::{seed_flaws, FlawTable};
+use sph::{Domain, Fracture, Material, ParticleInit, Particles, RunConfig};
+use std::path::Path;
+use thiserror::Error;
+
+/// A scenario file, as written.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    pub name: String,
+    #[serde(default)]
+    pub description: String,
+    pub end_time: f64,
+    #[serde(default)]
+    pub output_times: Vec<f64>,
+    #[serde(default)]
+    pub self_gravity: bool,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    pub resolution: Resolution,
+    #[serde(default)]
+    pub run: RunConfig,
+    pub bodies: Vec<BodySpec>,
+    #[serde(default)]
+    pub impact: Option<ImpactPlacement>,
+}
+
+fn default_seed() -> u64 {
+    1
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Resolution {
+    #[serde(default)]
+    pub spacing: Option<f64>,
+    #[serde(default)]
+    pub particles: Option<ParticleCount>,
+    #[serde(default)]
+    pub lattice: Lattice,
+}
+
+/// A resolution given as the particle count of one body.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleCount {
+    pub body: String,
+    pub count: usize,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BodySpec {
+    pub name: String,
+    #[serde(default)]
+    pub shape: Option<Shape>,
+    #[serde(default)]
+    pub material: Option<String>,
+    #[serde(default)]
+    pub weibull: Option<String>,
+    #[serde(default)]
+    pub layers: Option<Vec<LayerSpec>>,
+    #[serde(default)]
+    pub single_particle: Option<SingleParticle>,
+    #[serde(default)]
+    pub position: Option<[f64; 3]>,
+    #[serde(default)]
+    pub velocity: Option<[f64; 3]>,
+    #[serde(default)]
+    pub energy: f64,
+    #[serde(default)]
+    pub lattice_phase: Option<LatticePhase>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LayerSpec {
+    pub material: String,
+    pub mass_fraction: f64,
+    #[serde(default)]
+    pub weibull: Option<String>,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SingleParticle {
+    /// Mass (kg); the radius follows from the material's ρ0.
+    pub mass: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImpactPlacement {
+    pub target: String,
+    pub projectile: String,
+    pub speed: f64,
+    #[serde(default = "minus_x")]
+    pub direction: [f64; 3],
+    #[serde(default)]
+    pub impact_parameter: Option<f64>,
+    #[serde(default)]
+    pub angle_deg: Option<f64>,
+    #[serde(default = "plus_y")]
+    pub offset_direction: [f64; 3],
+}
+
+fn minus_x() -> [f64; 3] {
+    [-1.0, 0.0, 0.0]
+}
+
+fn plus_y() -> [f64; 3] {
+    [0.0, 1.0, 0.0]
+}
+
+/// Why a scenario cannot be run: the field (its path in the file) and the reason.
+#[derive(Debug, Error)]
+pub enum ScenarioError {
+    #[error("{origin}: {}", .error.to_string().trim_end())]
+    Toml { origin: String, error: Box<toml::de::Error> },
+    #[error("{origin}: {field}: {reason}")]
+    Invalid { origin: String, field: String, reason: String },
+    #[error("{origin}: {field}: {error}")]
+    Material { origin: String, field: String, error: Box<MaterialLoadError> },
+    #[error("{path}: {error}")]
+    Io { path: String, error: std::io::Error },
+}
+
+/// A body as built: where its particles are and what it holds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BodySummary {
+    pub name: String,
+    pub particles: usize,
+    /// Σ m (kg).
+    pub mass: f64,
+    /// The names of its materials, centre outwards.
+    pub materials: Vec<String>,
+    /// Total number of flaws seeded in it.
+    pub flaws: usize,
+}
+
+/// Everything a run starts from.
+#[derive(Clone, Debug)]
+pub struct InitialConditions {
+    pub name: String,
+    pub particles: Particles,
+    pub materials: Vec<Material>,
+    pub config: RunConfig,
+    pub domain: Domain,
+    /// The time of the initial state (≤ 0: t = 0 is first contact).
+    pub start_time: f64,
+    pub end_time: f64,
+    pub output_times: Vec<f64>,
+    pub bodies: Vec<BodySummary>,
+    /// The lattice spacing Δx (m).
+    pub spacing: f64,
+    pub self_gravity: bool,
+    /// Where the first interacting pair meets at t = 0 (the midpoint), if there is an impact.
+    pub contact_point: Option<Vector3<f64>>,
+    /// Unit normal of the picture plane: the plane that contains ẑ, the target's centre and
+    /// the contact point (PHYSICS.md, "The seed's scenarios").
+    pub cut_plane_normal: Vector3<f64>,
+    /// The target body's index, where an impact names one.
+    pub target: Option<usize>,
+}
+
+impl Scenario {
+    /// Parses a scenario from TOML text; `origin` prefixes every error.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
+        toml::from_str(text)
+            .map_err(|error| ScenarioError::Toml { origin: origin.to_string(), error: Box::new(error) })
+    }
+
+    /// Reads and parses a scenario file.
+    pub fn load(path: &Path) -> Result<Self, ScenarioError> {
+        let text = std::fs::read_to_string(path)
+            .map_err(|error| ScenarioError::Io { path: path.display().to_string(), error })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Validates the scenario and builds its initial conditions. `origin` prefixes errors.
+    pub fn build(&self, origin: &str) -> Result<InitialConditions, ScenarioError> {
+        Builder { s: self, origin }.build()
+    }
+}
+
+struct Builder<'a> {
+    s: &'a Scenario,
+    origin: &'a str,
+}
+
+/// One body's particles before they join the run, in the body's frame.
+struct BuiltBody {
+    points: Vec<(Vector3<f64>, usize)>,
+    /// Per layer: material index in the run, ρ0, h.
+    layers: Vec<(u16, f64, f64)>,
+    /// For a single-particle body, its radius.
+    single_radius: Option<f64>,
+}
+
+impl Builder<'_> {
+    fn bad(&self, field: impl Into<String>, reason: impl Into<String>) -> ScenarioError {
+        ScenarioError::Invalid { origin: self.origin.to_string(), field: field.into(), reason: reason.into() }
+    }
+
+    fn build(&self) -> Result<InitialConditions, ScenarioError> {
+        let s = self.s;
+        if s.name.trim().is_empty() {
+            return Err(self.bad("name", "must not be empty"));
+        }
+        if !(s.end_time.is_finite() && s.end_time > 0.0) {
+            return Err(self.bad("end_time", format!("must be positive and finite (got {})", s.end_time)));
+        }
+        let output_times = if s.output_times.is_empty() { vec![s.end_time] } else { s.output_times.clone() };
+        for (i, &t) in output_times.iter().enumerate() {
+            if !(t.is_finite() && t > 0.0 && t <= s.end_time) {
+                return Err(self.bad(
+                    format!("output_times[{i}]"),
+                    format!("must lie in (0, end_time = {}] (got {t})", s.end_time),
+                ));
+            }
+            if i > 0 && t <= output_times[i - 1] {
+                return Err(self.bad(format!("output_times[{i}]"), "must be ascending"));
+            }
+        }
+        if s.bodies.is_empty() {
+            return Err(self.bad("bodies", "at least one body is needed"));
+        }
+        for (i, b) in s.bodies.iter().enumerate() {
+            if b.name.trim().is_empty() {
+                return Err(self.bad(format!("bodies[{i}].name"), "must not be empty"));
+            }
+            if s.bodies[..i].iter().any(|o| o.name == b.name) {
+                return Err(self.bad(format!("bodies[{i}].name"), format!("`{}` is used twice", b.name)));
+            }
+        }
+        let kernel = s.run.kernel;
+        let spacing = self.spacing()?;
+        let mut materials: Vec<(String, Option<String>, Material)> = Vec::new();
+        let mut built = Vec::new();
+        for (i, b) in s.bodies.iter().enumerate() {
+            built.push(self.body(i, b, spacing, kernel.h_over_dx(), &mut materials)?);
+        }
+        let mut positions: Vec<Vector3<f64>> =
+            s.bodies.iter().map(|b| Vector3::from(b.position.unwrap_or([0.0; 3]))).collect();
+        let mut velocities: Vec<Vector3<f64>> =
+            s.bodies.iter().map(|b| Vector3::from(b.velocity.unwrap_or([0.0; 3]))).collect();
+        let mut start_time = 0.0;
+        let mut contact_point = None;
+        let mut target = None;
+        if let Some(imp) = &s.impact {
+            let placed = self.place(imp, &built, &positions, &velocities, spacing)?;
+            positions[placed.projectile] = placed.position;
+            velocities[placed.projectile] = placed.velocity;
+            start_time = placed.start_time;
+            contact_point = Some(placed.contact_point);
+            target = Some(placed.target);
+        }
+        let mut particles = Particles::default();
+        let mut flaw_lists: Vec<Vec<f64>> = Vec::new();
+        let mut summaries = Vec::new();
+        for (i, (b, body)) in s.bodies.iter().zip(&built).enumerate() {
+            let first = particles.len();
+            let mut flaws = 0;
+            for (layer_index, &(material, rho0, h)) in body.layers.iter().enumerate() {
+                let members: Vec<Vector3<f64>> =
+                    body.points.iter().filter(|(_, l)| *l == layer_index).map(|(x, _)| *x).collect();
+                let mass = match body.single_radius {
+                    Some(_) => b.single_particle.map(|sp| sp.mass).unwrap_or(0.0),
+                    None => rho0 * spacing.powi(3),
+                };
+                let lists = match (&materials[material as usize].2.fracture, body.single_radius) {
+                    (Fracture::GradyKipp(g), None) => {
+                        let volume = members.len() as f64 * spacing.powi(3);
+                        let mut rng = Pcg64::seed_from_u64(
+                            s.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                                ^ ((i as u64) << 32 | layer_index as u64),
+                        );
+                        seed_flaws(members.len(), volume, g.weibull_k, g.weibull_m, &mut rng)
+                    }
+                    _ => vec![Vec::new(); members.len()],
+                };
+                flaws += lists.iter().map(Vec::len).sum::<usize>();
+                flaw_lists.extend(lists);
+                for x in members {
+                    particles.push(ParticleInit {
+                        pos: x + positions[i],
+                        vel: velocities[i],
+                        mass,
+                        density: rho0,
+                        energy: b.energy,
+                        h,
+                        material,
+                        body: i as u32,
+                    });
+                }
+            }
+            let range = first..particles.len();
+            summaries.push(BodySummary {
+                name: b.name.clone(),
+                particles: range.len(),
+                mass: particles.mass[range].iter().sum(),
+                materials: body
+                    .layers
+                    .iter()
+                    .map(|&(m, _, _)| materials[m as usize].2.name.clone())
+                    .collect(),
+                flaws,
+            });
+        }
+        particles.flaws = FlawTable::from_lists(&flaw_lists);
+        let centre = target.map(|t| positions[t]).unwrap_or_else(Vector3::zeros);
+        let cut_plane_normal = contact_point
+            .map(|c| Vector3::z().cross(&(c - centre)))
+            .filter(|n| n.norm() > 0.0)
+            .map(|n| n.normalize())
+            .unwrap_or_else(Vector3::y);
+        Ok(InitialConditions {
+            name: s.name.clone(),
+            particles,
+            materials: materials.into_iter().map(|(_, _, m)| m).collect(),
+            config: s.run.clone(),
+            domain: Domain::open(),
+            start_time,
+            end_time: s.end_time,
+            output_times,
+            bodies: summaries,
+            spacing,
+            self_gravity: s.self_gravity,
+            contact_point,
+            cut_plane_normal,
+            target,
+        })
+    }
+
+    fn spacing(&self) -> Result<f64, ScenarioError> {
+        let r = &self.s.resolution;
+        match (r.spacing, &r.particles) {
+            (Some(dx), None) if dx.is_finite() && dx > 0.0 => Ok(dx),
+            (Some(dx), None) => {
+                Err(self.bad("resolution.spacing", format!("must be positive and finite (got {dx})")))
+            }
+            (None, Some(pc)) => {
+                let Some(b) = self.s.bodies.iter().find(|b| b.name == pc.body) else {
+                    return Err(
+                        self.bad("resolution.particles.body", format!("no body is called `{}`", pc.body))
+                    );
+                };
+                let Some(shape) = b.shape.filter(|_| b.single_particle.is_none()) else {
+                    return Err(
+                        self.bad("resolution.particles.body", format!("`{}` is not a lattice body", pc.body))
+                    );
+                };
+                if pc.count < 8 {
+                    return Err(self.bad(
+                        "resolution.particles.count",
+                        format!("must be at least 8 (got {})", pc.count),
+                    ));
+                }
+                self.check_shape(&shape, &format!("bodies[`{}`].shape", b.name))?;
+                Ok(spacing_for_count(&shape, r.lattice, pc.count))
+            }
+            (Some(_), Some(_)) => {
+                Err(self.bad("resolution", "give either `spacing` or `particles`, not both"))
+            }
+            (None, None) => {
+                Err(self.bad("resolution", "give `spacing` (m) or `particles = { body, count }`"))
+            }
+        }
+    }
+
+    fn check_shape(&self, shape: &Shape, field: &str) -> Result<(), ScenarioError> {
+        if shape.semi_axes().iter().all(|a| a.is_finite() && *a > 0.0) {
+            Ok(())
+        } else {
+            Err(self.bad(
+                field,
+                format!("radii and semi-axes must be positive and finite (got {:?})", shape.semi_axes()),
+            ))
+        }
+    }
+
+    fn material(
+        &self,
+        field: String,
+        name: &str,
+        weibull: Option<&str>,
+        materials: &mut Vec<(String, Option<String>, Material)>,
+    ) -> Result<u16, ScenarioError> {
+        let key = (name.to_string(), weibull.map(str::to_string));
+        if let Some(i) = materials.iter().position(|(n, w, _)| (n, w) == (&key.0, &key.1)) {
+            return Ok(i as u16);
+        }
+        let m = load_with_weibull(name, weibull).map_err(|error| ScenarioError::Material {
+            origin: self.origin.to_string(),
+            field,
+            error: Box::new(error),
+        })?;
+        materials.push((key.0, key.1, m));
+        Ok((materials.len() - 1) as u16)
+    }
+
+    fn body(
+        &self,
+        i: usize,
+        b: &BodySpec,
+        spacing: f64,
+        h_over_dx: f64,
+        materials: &mut Vec<(String, Option<String>, Material)>,
+    ) -> Result<BuiltBody, ScenarioError> {
+        let at = |k: &str| format!("bodies[{i}].{k}");
+        if !b.energy.is_finite() || b.energy < 0.0 {
+            return Err(self.bad(at("energy"), format!("must be non-negative and finite (got {})", b.energy)));
+        }
+        for (k, v) in [("position", b.position), ("velocity", b.velocity)] {
+            if let Some(v) = v {
+                if !v.iter().all(|x| x.is_finite()) {
+                    return Err(self.bad(at(k), "must be finite"));
+                }
+            }
+        }
+        if let Some(sp) = b.single_particle {
+            if b.shape.is_some() || b.layers.is_some() {
+                return Err(
+                    self.bad(at("single_particle"), "a single-particle body has no `shape` or `layers`")
+                );
+            }
+            let Some(name) = &b.material else {
+                return Err(self.bad(at("material"), "a single-particle body needs a material"));
+            };
+            if !(sp.mass.is_finite() && sp.mass > 0.0) {
+                return Err(self.bad(
+                    at("single_particle.mass"),
+                    format!("must be positive and finite (got {})", sp.mass),
+                ));
+            }
+            let m = self.material(at("material"), name, b.weibull.as_deref(), materials)?;
+            let rho0 = materials[m as usize]
+                .2
+                .eos
+                .reference_density()
+                .ok_or_else(|| self.bad(at("material"), "needs a solid with ρ0"))?;
+            let radius = (3.0 * sp.mass / (4.0 * std::f64::consts::PI * rho0)).cbrt();
+            return Ok(BuiltBody {
+                points: vec![(Vector3::zeros(), 0)],
+                layers: vec![(m, rho0, radius)],
+                single_radius: Some(radius),
+            });
+        }
+        let Some(shape) = b.shape else {
+            return Err(self.bad(
+                at("shape"),
+                "needs `shape = { sphere = R }` or `{ spheroid = [a, b, c] }` (or `single_particle`)",
+            ));
+        };
+        self.check_shape(&shape, &at("shape"))?;
+        let specs: Vec<LayerSpec> = match (&b.material, &b.layers) {
+            (Some(m), None) => {
+                vec![LayerSpec { material: m.clone(), mass_fraction: 1.0, weibull: b.weibull.clone() }]
+            }
+            (None, Some(layers)) if !layers.is_empty() => {
+                if b.weibull.is_some() {
+                    return Err(
+                        self.bad(at("weibull"), "give the Weibull set per layer (`layers[k].weibull`)")
+                    );
+                }
+                layers.clone()
+            }
+            (None, Some(_)) => return Err(self.bad(at("layers"), "must not be empty")),
+            (Some(_), Some(_)) => {
+                return Err(self.bad(at("material"), "give either `material` or `layers`, not both"))
+            }
+            (None, None) => return Err(self.bad(at("material"), "needs `material` or `layers`")),
+        };
+        let mut layers = Vec::new();
+        let mut run_layers = Vec::new();
+        let mut total = 0.0;
+        for (k, l) in specs.iter().enumerate() {
+            let field = if b.layers.is_some() { format!("bodies[{i}].layers[{k}]") } else { at("material") };
+            if !(l.mass_fraction.is_finite() && l.mass_fraction > 0.0 && l.mass_fraction <= 1.0) {
+                return Err(self.bad(
+                    format!("{field}.mass_fraction"),
+                    format!("must lie in (0, 1] (got {})", l.mass_fraction),
+                ));
+            }
+            total += l.mass_fraction;
+            let m = self.material(field.clone(), &l.material, l.weibull.as_deref(), materials)?;
+            let rho0 = materials[m as usize]
+                .2
+                .eos
+                .reference_density()
+                .ok_or_else(|| self.bad(field, "a lattice body needs a material with ρ0"))?;
+            layers.push(Layer { material: m, density: rho0, mass_fraction: l.mass_fraction });
+            run_layers.push((m, rho0, h_over_dx * spacing));
+        }
+        if (total - 1.0).abs() > 1e-9 {
+            return Err(self.bad(at("layers"), format!("mass fractions must sum to 1 (got {total})")));
+        }
+        let phase = b.lattice_phase.unwrap_or(CENTRED_BETWEEN_NODES);
+        let points = lattice_body(&shape, &layers, self.s.resolution.lattice, spacing, phase);
+        if points.is_empty() {
+            return Err(self.bad(at("shape"), format!("holds no lattice node at spacing {spacing} m")));
+        }
+        Ok(BuiltBody {
+            points: points.into_iter().map(|p| (p.pos, p.layer)).collect(),
+            layers: run_layers,
+            single_radius: None,
+        })
+    }
+
+    fn place(
+        &self,
+        imp: &ImpactPlacement,
+        built: &[BuiltBody],
+        positions: &[Vector3<f64>],
+        velocities: &[Vector3<f64>],
+        spacing: f64,
+    ) -> Result<Placement, ScenarioError> {
+        let find = |name: &str, field: &str| {
+            self.s
+                .bodies
+                .iter()
+                .position(|b| b.name == name)
+                .ok_or_else(|| self.bad(field, format!("no body is called `{name}`")))
+        };
+        let t = find(&imp.target, "impact.target")?;
+        let p = find(&imp.projectile, "impact.projectile")?;
+        if t == p {
+            return Err(self.bad("impact.projectile", "must differ from the target"));
+        }
+        let pb = &self.s.bodies[p];
+        if pb.position.is_some() || pb.velocity.is_some() {
+            return Err(self.bad(
+                format!("bodies[{p}].position"),
+                "the projectile is placed by [impact]; leave out its position and velocity",
+            ));
+        }
+        if !(imp.speed.is_finite() && imp.speed > 0.0) {
+            return Err(self.bad("impact.speed", format!("must be positive and finite (got {})", imp.speed)));
+        }
+        let d = Vector3::from(imp.direction);
+        if !(d.iter().all(|x| x.is_finite()) && d.norm() > 0.0) {
+            return Err(self.bad("impact.direction", "must be a finite, non-zero vector"));
+        }
+        let d = d.normalize();
+        let o = Vector3::from(imp.offset_direction);
+        let o = o - d * o.dot(&d);
+        if !(o.iter().all(|x| x.is_finite()) && o.norm() > 1e-9) {
+            return Err(self.bad("impact.offset_direction", "must be finite and not parallel to `direction`"));
+        }
+        let o = o.normalize();
+        let radius = |i: usize| -> Option<f64> {
+            match (built[i].single_radius, self.s.bodies[i].shape) {
+                (Some(r), _) => Some(r),
+                (None, Some(Shape::Sphere(r))) => Some(r),
+                _ => None,
+            }
+        };
+        let b = match (imp.impact_parameter, imp.angle_deg) {
+            (Some(b), None) if b.is_finite() && b >= 0.0 => b,
+            (Some(b), None) => {
+                return Err(
+                    self.bad("impact.impact_parameter", format!("must be non-negative and finite (got {b})"))
+                )
+            }
+            (None, Some(a)) if a.is_finite() && (0.0..90.0).contains(&a) => {
+                let (Some(rt), Some(rp)) = (radius(t), radius(p)) else {
+                    return Err(self.bad(
+                        "impact.angle_deg",
+                        "needs spherical bodies (or a single particle); give `impact_parameter`",
+                    ));
+                };
+                (rt + rp) * a.to_radians().sin()
+            }
+            (None, Some(a)) => {
+                return Err(self.bad("impact.angle_deg", format!("must lie in [0, 90) (got {a})")))
+            }
+            (Some(_), Some(_)) => {
+                return Err(self.bad("impact", "give either `impact_parameter` or `angle_deg`, not both"))
+            }
+            (None, None) => return Err(self.bad("impact", "needs `impact_parameter` (m) or `angle_deg`")),
+        };
+        let world = |i: usize, pos: Vector3<f64>| -> Vec<(Vector3<f64>, f64)> {
+            built[i].points.iter().map(|(x, l)| (x + pos, built[i].layers[*l].2)).collect()
+        };
+        let target = world(t, positions[t]);
+        let extent = |i: usize| {
+            built[i].points.iter().map(|(x, l)| x.norm() + 2.0 * built[i].layers[*l].2).fold(0.0, f64::max)
+        };
+        let far = extent(t) + extent(p) + 4.0 * spacing;
+        let start = positions[t] + o * b - d * far;
+        let projectile = world(p, start);
+        let v_rel = d * imp.speed;
+        // First interaction: the smallest t ≥ 0 with |x_pq + v t| = h_p + h_q over all pairs.
+        let mut first: Option<(f64, Vector3<f64>, Vector3<f64>)> = None;
+        for (xp, hp) in &projectile {
+            for (xq, hq) in &target {
+                let x = xp - xq;
+                let s = hp + hq;
+                let (a2, b2, c2) = (v_rel.norm_squared(), 2.0 * x.dot(&v_rel), x.norm_squared() - s * s);
+                let disc = b2 * b2 - 4.0 * a2 * c2;
+                if disc < 0.0 || b2 >= 0.0 {
+                    continue;
+                }
+                let time = (-b2 - disc.sqrt()) / (2.0 * a2);
+                if first.is_none_or(|(t0, _, _)| time < t0) {
+                    first = Some((time, *xp, *xq));
+                }
+            }
+        }
+        let Some((t_hit, xp, xq)) = first else {
+            return Err(
+                self.bad("impact", format!("the projectile misses the target (impact parameter {b} m)"))
+            );
+        };
+        // Start a tenth of a lattice spacing before first interaction.
+        let gap_time = 0.1 * spacing / imp.speed;
+        let shift = v_rel * (t_hit - gap_time);
+        let contact_point = 0.5 * ((xp + v_rel * t_hit) + xq);
+        Ok(Placement {
+            target: t,
+            projectile: p,
+            position: start + shift,
+            velocity: velocities[t] + v_rel,
+            start_time: -gap_time,
+            contact_point,
+        })
+    }
+}
+
+struct Placement {
+    target: usize,
+    projectile: usize,
+    position: Vector3<f64>,
+    velocity: Vector3<f64>,
+    start_time: f64,
+    contact_point: Vector3<f64>,
+}

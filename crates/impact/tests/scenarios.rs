@@ -1,0 +1,155 @@
+//! The scenario files of `scenarios/` parse and build with the paper's numbers, and bad
+//! files get errors naming the field and the reason.
+
+use impact::scenario::{InitialConditions, Scenario};
+use std::path::PathBuf;
+
+fn scenarios_dir() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../scenarios")
+}
+
+fn build(name: &str) -> InitialConditions {
+    let path = scenarios_dir().join(format!("{name}.toml"));
+    Scenario::load(&path).unwrap().build(name).unwrap()
+}
+
+#[test]
+fn every_scenario_file_parses() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(scenarios_dir()).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let s = Scenario::load(&path).unwrap_or_else(|e| panic!("{e}"));
+            assert!(!s.bodies.is_empty());
+            n += 1;
+        }
+    }
+    assert!(n >= 6, "found {n} scenario files");
+}
+
+/// The seed's counts within ±0.5% (PHYSICS.md) and t = 0 at first contact: at the start no
+/// pair interacts, and moving the projectile on to t = 0 brings one pair exactly to the
+/// interaction range (to rounding, 1e-9 of the range).
+fn check_first_contact(ic: &InitialConditions, target: usize, projectile: usize) {
+    let p = &ic.particles;
+    let speed_time = -ic.start_time;
+    assert!(speed_time > 0.0);
+    let mut closest = f64::INFINITY;
+    for a in (0..p.len()).filter(|&a| p.body[a] == projectile as u32) {
+        for b in (0..p.len()).filter(|&b| p.body[b] == target as u32) {
+            let range = p.h[a] + p.h[b];
+            let now = (p.pos[a] - p.pos[b]).norm() / range;
+            assert!(now >= 1.0, "a pair already interacts at the start");
+            let at_zero = (p.pos[a] + (p.vel[a] - p.vel[b]) * speed_time - p.pos[b]).norm() / range;
+            closest = closest.min(at_zero);
+        }
+    }
+    assert!((closest - 1.0).abs() < 1e-9, "closest pair at t = 0 at {closest} of the range");
+}
+
+#[test]
+fn maindl2013_impact_has_the_seed_counts_and_geometry() {
+    let ic = build("maindl2013_impact");
+    let t = &ic.bodies[0];
+    let pr = &ic.bodies[1];
+    assert!((t.particles as f64 / 38_776.0 - 1.0).abs() <= 0.005, "target {}", t.particles);
+    assert_eq!(pr.particles, 154);
+    assert!((t.mass / 2.827e6 - 1.0).abs() <= 0.005);
+    assert!((pr.mass / 3.813e3 - 1.0).abs() <= 0.005);
+    assert!(t.flaws >= t.particles && pr.flaws >= pr.particles, "both bodies fracture");
+    let p = &ic.particles;
+    let v = (0..p.len()).find(|&a| p.body[a] == 1).map(|a| p.vel[a]).unwrap();
+    assert!((v - nalgebra::Vector3::new(-1000.0, 0.0, 0.0)).norm() < 1e-9);
+    let c = ic.contact_point.unwrap();
+    assert!(c.x > 8.0 && c.y > 0.0, "contact on the +x, +y side of the tip: {c}");
+    check_first_contact(&ic, 0, 1);
+}
+
+#[test]
+fn ba94_t3_has_the_seed_counts_and_a_one_particle_bullet() {
+    let ic = build("ba94_t3");
+    assert!((ic.bodies[0].particles as f64 / 10_585.0 - 1.0).abs() <= 0.005, "{}", ic.bodies[0].particles);
+    assert_eq!(ic.bodies[1].particles, 1);
+    assert_eq!(ic.bodies[1].flaws, 0, "only the target fractures");
+    assert!((ic.bodies[1].mass - 2e-4).abs() < 1e-15);
+    let p = &ic.particles;
+    let bullet = (0..p.len()).find(|&a| p.body[a] == 1).unwrap();
+    let radius = (3.0 * 2e-4 / (4.0 * std::f64::consts::PI * 1180.0)).cbrt();
+    assert!((p.h[bullet] - radius).abs() < 1e-15, "h = the bullet's radius");
+    // 30° from the normal: offset (R_t + R_p) sin 30° across the line of flight.
+    let offset = p.pos[bullet].y;
+    assert!((offset - 0.5 * (0.03 + radius)).abs() < 1e-12, "offset {offset}");
+    check_first_contact(&ic, 0, 1);
+}
+
+fn error_of(text: &str) -> String {
+    match Scenario::from_toml_str(text, "bad.toml") {
+        Err(e) => e.to_string(),
+        Ok(s) => {
+            s.build("bad.toml").err().map(|e| e.to_string()).unwrap_or_else(|| panic!("accepted:\n{text}"))
+        }
+    }
+}
+
+const GOOD: &str = r#"
+name = "t"
+end_time = 1e-3
+[resolution]
+spacing = 0.5
+[[bodies]]
+name = "target"
+shape = { sphere = 2.0 }
+material = "basalt"
+[[bodies]]
+name = "projectile"
+shape = { sphere = 1.0 }
+material = "ice"
+[impact]
+target = "target"
+projectile = "projectile"
+speed = 100.0
+impact_parameter = 1.0
+"#;
+
+#[test]
+fn the_reference_file_is_good() {
+    let ic = Scenario::from_toml_str(GOOD, "good.toml").unwrap().build("good.toml").unwrap();
+    assert_eq!(ic.bodies.len(), 2);
+}
+
+#[test]
+fn bad_files_get_errors_naming_field_and_reason() {
+    let cases: &[(&str, &str, &[&str])] = &[
+        ("end_time = 1e-3", "end_time = -1.0", &["end_time", "positive"]),
+        ("end_time = 1e-3", "end_time = 1e-3\noutput_times = [2e-3]", &["output_times[0]", "end_time"]),
+        ("end_time = 1e-3", "end_time = 1e-3\noutput_times = [5e-4, 1e-4]", &["output_times[1]", "ascending"]),
+        ("spacing = 0.5", "spacing = 0.0", &["resolution.spacing", "positive"]),
+        ("spacing = 0.5", "", &["resolution", "spacing"]),
+        ("spacing = 0.5", "spacing = 0.5\nparticles = { body = \"target\", count = 100 }", &["resolution", "not both"]),
+        ("spacing = 0.5", "particles = { body = \"moon\", count = 100 }", &["resolution.particles.body", "moon"]),
+        ("material = \"basalt\"", "material = \"granite\"", &["bodies[0].material", "granite"]),
+        ("material = \"basalt\"", "material = \"basalt\"\nweibull = \"ba42\"", &["bodies[0].material", "ba42"]),
+        ("shape = { sphere = 2.0 }", "shape = { sphere = -2.0 }", &["bodies[0].shape", "positive"]),
+        ("shape = { sphere = 2.0 }", "shape = { cube = 2.0 }", &["cube"]),
+        ("speed = 100.0", "speed = 0.0", &["impact.speed", "positive"]),
+        ("impact_parameter = 1.0", "impact_parameter = 1.0\nangle_deg = 10.0", &["impact", "not both"]),
+        ("impact_parameter = 1.0", "impact_parameter = 10.0", &["impact", "misses"]),
+        ("projectile = \"projectile\"", "projectile = \"target\"", &["impact.projectile", "differ"]),
+        ("name = \"projectile\"", "name = \"target\"", &["bodies[1].name", "twice"]),
+        ("speed = 100.0", "speed = 100.0\nsped = 1.0", &["unknown field", "sped"]),
+        (
+            "material = \"ice\"",
+            "layers = [{ material = \"basalt\", mass_fraction = 0.5 }, { material = \"ice\", mass_fraction = 0.4 }]",
+            &["bodies[1].layers", "sum to 1"],
+        ),
+    ];
+    for (from, to, needles) in cases {
+        assert!(GOOD.contains(from), "case {from:?}");
+        let text = GOOD.replacen(from, to, 1);
+        let e = error_of(&text);
+        for n in *needles {
+            assert!(e.contains(n), "{from:?} -> {to:?}: error {e:?} should mention {n:?}");
+        }
+        assert!(e.starts_with("bad.toml"), "{e}");
+    }
+}
