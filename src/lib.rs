@@ -4,3 +4,4 @@
 //! The physics lives in the pure crates `sph` and `impact`.
 
 pub mod cli;
+pub mod output;

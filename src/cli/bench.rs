@@ -71,15 +71,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<serde_json::Value> {
             "wall_seconds": wall,
             "particle_steps_per_second": n as f64 * args.steps as f64 / wall,
             "threads": threads,
-            "peak_rss_bytes": peak_rss_bytes(),
+            "peak_rss_bytes": super::peak_rss_bytes(),
         }))
     })
-}
-
-/// The process's peak resident set (VmHWM in /proc/self/status), where Linux reports it.
-fn peak_rss_bytes() -> Option<u64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024)
 }

@@ -3,6 +3,7 @@
 
 mod bench;
 mod eos;
+mod run;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -20,6 +21,8 @@ enum Command {
     Eos(eos::EosArgs),
     /// Runs a basalt sphere with full solid physics and prints the solver's speed.
     Bench(bench::BenchArgs),
+    /// Runs a scenario file: snapshots, damage pictures, checkpoint and summary in --out.
+    Run(run::RunArgs),
 }
 
 /// Parses the command line, runs the command, prints its JSON.
@@ -28,6 +31,7 @@ pub fn main() -> ExitCode {
     let result = match cli.command {
         Command::Eos(args) => eos::run(&args),
         Command::Bench(args) => bench::run(&args),
+        Command::Run(args) => run::run(&args),
     };
     match result {
         Ok(json) => {
@@ -39,4 +43,12 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// The process's peak resident set (VmHWM in /proc/self/status), where Linux reports it.
+pub(crate) fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024)
 }

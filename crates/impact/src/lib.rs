@@ -8,4 +8,5 @@
 
 pub mod bodies;
 pub mod materials;
+pub mod run;
 pub mod scenario;

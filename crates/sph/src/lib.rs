@@ -32,4 +32,4 @@ pub use kernel::Kernel;
 pub use material::Material;
 pub use particles::{ParticleInit, Particles};
 pub use rheology::Rheology;
-pub use simulation::{Progress, RunEnd, Simulation, StepInfo, StepLimit};
+pub use simulation::{Checkpoint, Progress, RunEnd, Simulation, StepInfo, StepLimit};

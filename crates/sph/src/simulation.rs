@@ -11,6 +11,7 @@ use crate::particles::Particles;
 use crate::rates::{evaluate, Context, Rates};
 use crate::rheology::von_mises;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::ops::{ControlFlow, Range};
 
 /// The largest change of D^(1/3) in one step (PHYSICS.md "Time integration").
@@ -73,6 +74,18 @@ pub enum RunEnd {
     Stopped,
 }
 
+/// The complete state of a simulation, from which it continues bit for bit.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Checkpoint {
+    pub particles: Particles,
+    pub materials: Vec<Material>,
+    pub config: RunConfig,
+    pub domain: Domain,
+    pub time: f64,
+    pub steps: u64,
+    pub first_courant_dt: Option<f64>,
+}
+
 /// An SPH simulation of elastic-plastic solids and fluids.
 ///
 /// Integration is Heun's predictor–corrector (second order, two evaluations per step):
@@ -121,6 +134,57 @@ impl Simulation {
         }
         sim.reorder()?;
         Ok(sim)
+    }
+
+    /// Sets the time of the initial state (before the first step), e.g. negative so that
+    /// t = 0 is first contact.
+    pub fn with_start_time(mut self, time: f64) -> Self {
+        if self.steps == 0 {
+            self.time = time;
+        }
+        self
+    }
+
+    /// Everything needed to continue this run with identical results.
+    pub fn checkpoint(&self) -> Checkpoint {
+        Checkpoint {
+            particles: self.particles.clone(),
+            materials: self.materials.clone(),
+            config: self.config.clone(),
+            domain: self.domain,
+            time: self.time,
+            steps: self.steps,
+            first_courant_dt: self.first_courant_dt,
+        }
+    }
+
+    /// Continues from a checkpoint. The particle order is kept as saved (so results are
+    /// bit-identical to the uninterrupted run); materials must be contiguous ranges.
+    pub fn from_checkpoint(c: Checkpoint) -> Result<Self, SphError> {
+        validate(&c.particles, &c.materials, &c.config)?;
+        let mut ranges = vec![0..0; c.materials.len()];
+        let mut at = 0;
+        for (m, range) in ranges.iter_mut().enumerate() {
+            let start = at;
+            while at < c.particles.len() && c.particles.material[at] as usize == m {
+                at += 1;
+            }
+            *range = start..at;
+        }
+        if at != c.particles.len() {
+            return Err(SphError::InvalidSetup("checkpoint particles are not sorted by material".into()));
+        }
+        Ok(Self {
+            particles: c.particles,
+            materials: c.materials,
+            ranges,
+            config: c.config,
+            domain: c.domain,
+            time: c.time,
+            steps: c.steps,
+            first_courant_dt: c.first_courant_dt,
+            start: Particles::default(),
+        })
     }
 
     pub fn particles(&self) -> &Particles {

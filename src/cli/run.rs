@@ -1,0 +1,297 @@
+//! `collide run SCENARIO --out DIR` and `collide run --resume DIR`: a scenario from a file,
+//! with a progress bar, snapshots and damage pictures at the output times, a restart
+//! checkpoint, and `DIR/summary.json`.
+
+use crate::output::checkpoint::{self, RunState};
+use crate::output::picture::{write_damage_picture, View};
+use crate::output::vtu::{write_collection, write_snapshot};
+use anyhow::Context as _;
+use clap::Args;
+use impact::run::{damaged_mass_fractions, drive, RunEvent};
+use impact::scenario::{BodySummary, InitialConditions, Scenario};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::{Deserialize, Serialize};
+use sph::{Diagnostics, RunEnd, Simulation};
+use std::ops::ControlFlow;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct RunArgs {
+    /// The scenario file (TOML; see `scenarios/`).
+    #[arg(required_unless_present = "resume", conflicts_with = "resume")]
+    scenario: Option<PathBuf>,
+    /// Output directory (created if missing).
+    #[arg(long, required_unless_present = "resume")]
+    out: Option<PathBuf>,
+    /// Continue the run in this directory from its last checkpoint.
+    #[arg(long)]
+    resume: Option<PathBuf>,
+    /// End the run at this time after first contact (s) instead of the scenario's.
+    #[arg(long)]
+    end_time: Option<f64>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+/// One output time's record in the summary.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct OutputRecord {
+    time: f64,
+    snapshot: String,
+    picture: String,
+    /// Per body: the mass fractions with D > 0.5 and D > 0.9.
+    damage: Vec<BodyDamage>,
+}
+
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct BodyDamage {
+    body: String,
+    mass_fraction_d_above_0_5: f64,
+    mass_fraction_d_above_0_9: f64,
+}
+
+/// `DIR/summary.json`.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+struct Summary {
+    scenario: String,
+    status: String,
+    error: Option<String>,
+    spacing: f64,
+    bodies: Vec<BodySummary>,
+    contact_point: Option<[f64; 3]>,
+    start_time: f64,
+    end_time: f64,
+    time: f64,
+    steps: u64,
+    wall_seconds: f64,
+    peak_rss_bytes: Option<u64>,
+    diagnostics_start: Diagnostics,
+    diagnostics_end: Diagnostics,
+    outputs: Vec<OutputRecord>,
+}
+
+/// The scenario is kept beside the outputs, so that a resumed run rebuilds the same
+/// metadata.
+const SCENARIO_COPY: &str = "scenario.toml";
+const CHECKPOINT: &str = "checkpoint.bin";
+const SUMMARY: &str = "summary.json";
+
+pub fn run(args: &RunArgs) -> anyhow::Result<serde_json::Value> {
+    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    anyhow::ensure!(threads >= 1, "--threads must be at least 1");
+    if let Some(t) = args.end_time {
+        anyhow::ensure!(t.is_finite() && t > 0.0, "--end-time must be positive and finite (got {t})");
+    }
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    pool.install(|| match &args.resume {
+        Some(dir) => resume(dir, args.end_time),
+        None => fresh(
+            args.scenario.as_deref().expect("clap requires a scenario"),
+            args.out.as_deref().expect("clap requires --out"),
+            args.end_time,
+        ),
+    })
+}
+
+fn fresh(scenario_path: &Path, out: &Path, end_time: Option<f64>) -> anyhow::Result<serde_json::Value> {
+    let text =
+        std::fs::read_to_string(scenario_path).with_context(|| format!("{}", scenario_path.display()))?;
+    let origin = scenario_path.display().to_string();
+    let scenario = Scenario::from_toml_str(&text, &origin)?;
+    let ic = scenario.build(&origin)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    std::fs::write(out.join(SCENARIO_COPY), &text)?;
+    let config = ic.config.clone();
+    let sim = Simulation::new(ic.particles.clone(), ic.materials.clone(), config, ic.domain)?
+        .with_start_time(ic.start_time);
+    let d = sim.diagnostics();
+    let summary = Summary {
+        scenario: ic.name.clone(),
+        status: "running".into(),
+        error: None,
+        spacing: ic.spacing,
+        bodies: ic.bodies.clone(),
+        contact_point: ic.contact_point.map(Into::into),
+        start_time: ic.start_time,
+        end_time: end_time.unwrap_or(ic.end_time),
+        time: sim.time(),
+        steps: 0,
+        wall_seconds: 0.0,
+        peak_rss_bytes: None,
+        diagnostics_start: d,
+        diagnostics_end: d,
+        outputs: Vec::new(),
+    };
+    continue_run(out, &ic, sim, 0, summary, end_time)
+}
+
+fn resume(dir: &Path, end_time: Option<f64>) -> anyhow::Result<serde_json::Value> {
+    let path = dir.join(SCENARIO_COPY);
+    let origin = path.display().to_string();
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{origin} (is {} a run directory?)", dir.display()))?;
+    let ic = Scenario::from_toml_str(&text, &origin)?.build(&origin)?;
+    let state = checkpoint::read(&dir.join(CHECKPOINT))?;
+    let summary: Summary = serde_json::from_str(&std::fs::read_to_string(dir.join(SUMMARY))?)?;
+    let sim = Simulation::from_checkpoint(state.checkpoint)?;
+    continue_run(dir, &ic, sim, state.next_output, summary, end_time)
+}
+
+fn time_label(t: f64, end_time: f64) -> String {
+    if end_time < 1e-3 {
+        format!("t = {:.2} us", t * 1e6)
+    } else {
+        format!("t = {:.3} ms", t * 1e3)
+    }
+}
+
+fn continue_run(
+    out: &Path,
+    ic: &InitialConditions,
+    mut sim: Simulation,
+    next_output: usize,
+    mut summary: Summary,
+    end_time: Option<f64>,
+) -> anyhow::Result<serde_json::Value> {
+    let end = end_time.unwrap_or(ic.end_time);
+    summary.end_time = end;
+    let start = Instant::now();
+    let wall_before = summary.wall_seconds;
+    let t0 = sim.time();
+    let bar = ProgressBar::new(1000);
+    bar.set_style(
+        ProgressStyle::with_template("{bar:40} {percent:>3}% eta {eta} {msg}")
+            .expect("the template is valid"),
+    );
+    let mut last_steps = (sim.steps(), Instant::now());
+    let mut steps_per_second = 0.0;
+    let mut write_error: Option<anyhow::Error> = None;
+    let mut snapshots: Vec<(f64, String)> =
+        summary.outputs.iter().map(|o| (o.time, o.snapshot.clone())).collect();
+    let result = drive(&mut sim, &ic.output_times, next_output, end, |event| match event {
+        RunEvent::Step(p) => {
+            let elapsed = last_steps.1.elapsed().as_secs_f64();
+            if elapsed > 0.5 {
+                steps_per_second = (p.steps - last_steps.0) as f64 / elapsed;
+                last_steps = (p.steps, Instant::now());
+            }
+            bar.set_position((1000.0 * (p.time - t0) / (end - t0).max(f64::MIN_POSITIVE)) as u64);
+            bar.set_message(format!(
+                "t = {:.4e} s  dt = {:.3e} s ({})  {:.1} steps/s",
+                p.time,
+                p.step.dt,
+                p.step.limit.name(),
+                steps_per_second
+            ));
+            ControlFlow::Continue(())
+        }
+        RunEvent::Output { index, time, sim } => match write_output(out, ic, sim, index, time, end) {
+            Ok(record) => {
+                snapshots.push((time, record.snapshot.clone()));
+                summary.outputs.push(record);
+                let state = RunState { next_output: index + 1, checkpoint: sim.checkpoint() };
+                summary.time = sim.time();
+                summary.steps = sim.steps();
+                summary.diagnostics_end = sim.diagnostics();
+                summary.wall_seconds = wall_before + start.elapsed().as_secs_f64();
+                let saved = checkpoint::write(&out.join(CHECKPOINT), &state)
+                    .and_then(|_| {
+                        write_collection(&out.join("snapshots.pvd"), &snapshots).map_err(Into::into)
+                    })
+                    .and_then(|_| write_summary(out, &summary));
+                match saved {
+                    Ok(()) => ControlFlow::Continue(()),
+                    Err(e) => {
+                        write_error = Some(e);
+                        ControlFlow::Break(())
+                    }
+                }
+            }
+            Err(e) => {
+                write_error = Some(e);
+                ControlFlow::Break(())
+            }
+        },
+    });
+    bar.finish_and_clear();
+    summary.time = sim.time();
+    summary.steps = sim.steps();
+    summary.diagnostics_end = sim.diagnostics();
+    summary.wall_seconds = wall_before + start.elapsed().as_secs_f64();
+    summary.peak_rss_bytes = crate::cli::peak_rss_bytes();
+    match (result, write_error) {
+        (_, Some(e)) => {
+            summary.status = "failed".into();
+            summary.error = Some(format!("{e:#}"));
+        }
+        (Err(e), None) => {
+            summary.status = "failed".into();
+            summary.error = Some(e.to_string());
+        }
+        (Ok(RunEnd::Reached), None) => summary.status = "done".into(),
+        (Ok(RunEnd::Stopped), None) => summary.status = "stopped".into(),
+    }
+    write_summary(out, &summary)?;
+    if let Some(e) = &summary.error {
+        anyhow::bail!("run failed at t = {:e} s: {e}", summary.time);
+    }
+    Ok(serde_json::to_value(&summary)?)
+}
+
+fn write_summary(out: &Path, summary: &Summary) -> anyhow::Result<()> {
+    let path = out.join(SUMMARY);
+    std::fs::write(&path, serde_json::to_string_pretty(summary)?)
+        .with_context(|| format!("{}", path.display()))
+}
+
+fn write_output(
+    out: &Path,
+    ic: &InitialConditions,
+    sim: &Simulation,
+    index: usize,
+    time: f64,
+    end: f64,
+) -> anyhow::Result<OutputRecord> {
+    let rates = sim.rates()?;
+    let snapshot = format!("snapshot_{index:03}.vtu");
+    write_snapshot(&out.join(&snapshot), sim, &rates.pressure)?;
+    let picture = format!("damage_{index:03}.png");
+    let target = ic.target.unwrap_or(0);
+    let p = sim.particles();
+    let centre = {
+        let (mut m, mut c) = (0.0, nalgebra::Vector3::zeros());
+        for a in (0..p.len()).filter(|&a| p.body[a] == target as u32) {
+            m += p.mass[a];
+            c += p.pos[a] * p.mass[a];
+        }
+        if m > 0.0 {
+            c / m
+        } else {
+            c
+        }
+    };
+    let view = View {
+        particles: p,
+        body: target as u32,
+        centre,
+        normal: ic.cut_plane_normal,
+        spacing: ic.spacing,
+        label: time_label(time, end),
+    };
+    write_damage_picture(&out.join(&picture), &view)?;
+    let half = damaged_mass_fractions(p, ic.bodies.len(), 0.5);
+    let most = damaged_mass_fractions(p, ic.bodies.len(), 0.9);
+    let damage = ic
+        .bodies
+        .iter()
+        .enumerate()
+        .map(|(i, b)| BodyDamage {
+            body: b.name.clone(),
+            mass_fraction_d_above_0_5: half[i],
+            mass_fraction_d_above_0_9: most[i],
+        })
+        .collect();
+    Ok(OutputRecord { time, snapshot, picture, damage })
+}

@@ -1,0 +1,73 @@
+//! Snapshots as VTK XML UnstructuredGrid files (`.vtu`), one vertex cell per particle, with
+//! every field as point data in inline base64 binary (little-endian, UInt64 headers), and a
+//! `.pvd` collection that gives ParaView the times.
+
+use base64::Engine;
+use sph::{Particles, Simulation};
+use std::fmt::Write as _;
+use std::io::Write;
+use std::path::Path;
+
+/// Appends one binary DataArray: base64 of (u64 byte count, little-endian data).
+fn data_array(xml: &mut String, name: &str, kind: &str, components: usize, bytes: &[u8]) {
+    let mut block = Vec::with_capacity(bytes.len() + 8);
+    block.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+    block.extend_from_slice(bytes);
+    let _ = writeln!(
+        xml,
+        "<DataArray type=\"{kind}\" Name=\"{name}\" NumberOfComponents=\"{components}\" format=\"binary\">{}</DataArray>",
+        base64::engine::general_purpose::STANDARD.encode(&block)
+    );
+}
+
+fn f64s(values: impl Iterator<Item = f64>) -> Vec<u8> {
+    values.flat_map(f64::to_le_bytes).collect()
+}
+
+fn i64s(values: impl Iterator<Item = i64>) -> Vec<u8> {
+    values.flat_map(i64::to_le_bytes).collect()
+}
+
+/// Writes the current state of `sim` to `path`, with the damage-reduced pressure `pressure`.
+pub fn write_snapshot(path: &Path, sim: &Simulation, pressure: &[f64]) -> std::io::Result<()> {
+    let p: &Particles = sim.particles();
+    let n = p.len();
+    let mut xml = String::new();
+    let _ = write!(
+        xml,
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n<!-- time = {:e} s after first contact -->\n<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n<Points>\n",
+        sim.time()
+    );
+    data_array(&mut xml, "position", "Float64", 3, &f64s(p.pos.iter().flat_map(|x| x.iter().copied())));
+    xml.push_str("</Points>\n<Cells>\n");
+    data_array(&mut xml, "connectivity", "Int64", 1, &i64s(0..n as i64));
+    data_array(&mut xml, "offsets", "Int64", 1, &i64s(1..=n as i64));
+    data_array(&mut xml, "types", "UInt8", 1, &vec![1u8; n]);
+    xml.push_str("</Cells>\n<PointData Scalars=\"damage\" Vectors=\"velocity\">\n");
+    data_array(&mut xml, "velocity", "Float64", 3, &f64s(p.vel.iter().flat_map(|x| x.iter().copied())));
+    data_array(&mut xml, "density", "Float64", 1, &f64s(p.density.iter().copied()));
+    data_array(&mut xml, "pressure", "Float64", 1, &f64s(pressure.iter().copied()));
+    data_array(&mut xml, "energy", "Float64", 1, &f64s(p.energy.iter().copied()));
+    data_array(&mut xml, "stress", "Float64", 9, &f64s(p.stress.iter().flat_map(|s| s.iter().copied())));
+    data_array(&mut xml, "damage", "Float64", 1, &f64s(p.damage_cbrt.iter().map(|d| d.powi(3))));
+    data_array(&mut xml, "smoothing_length", "Float64", 1, &f64s(p.h.iter().copied()));
+    data_array(&mut xml, "mass", "Float64", 1, &f64s(p.mass.iter().copied()));
+    data_array(&mut xml, "material", "Int64", 1, &i64s(p.material.iter().map(|&m| m as i64)));
+    data_array(&mut xml, "body", "Int64", 1, &i64s(p.body.iter().map(|&b| b as i64)));
+    data_array(&mut xml, "id", "Int64", 1, &i64s(p.id.iter().map(|&i| i as i64)));
+    data_array(&mut xml, "active_flaws", "Int64", 1, &i64s(p.active_flaws.iter().map(|&a| a as i64)));
+    xml.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
+    std::fs::File::create(path)?.write_all(xml.as_bytes())
+}
+
+/// Writes a ParaView collection of `(time, file name)` snapshots.
+pub fn write_collection(path: &Path, snapshots: &[(f64, String)]) -> std::io::Result<()> {
+    let mut xml = String::from(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"Collection\" version=\"1.0\">\n<Collection>\n",
+    );
+    for (t, file) in snapshots {
+        let _ = writeln!(xml, "<DataSet timestep=\"{t:e}\" part=\"0\" file=\"{file}\"/>");
+    }
+    xml.push_str("</Collection>\n</VTKFile>\n");
+    std::fs::write(path, xml)
+}
