@@ -1,29 +1,64 @@
-//! The restart checkpoint: the complete simulation state in bincode (exact f64), written at
-//! every output time, so that `collide run --resume DIR` continues with identical results.
+//! The restart checkpoint, written at every output time, so that `collide run --resume DIR`
+//! continues with identical results: the particle state in bincode (exact f64), the
+//! materials and run configuration as JSON inside it (their tagged enums need a
+//! self-describing format; serde_json round-trips f64 exactly).
 
 use serde::{Deserialize, Serialize};
-use sph::Checkpoint;
+use sph::{Checkpoint, Domain, Particles};
 use std::path::Path;
 
-/// What a resumed run needs besides the simulation itself.
-#[derive(Clone, Debug, Serialize, Deserialize)]
+/// What a resumed run needs: the simulation and the next output time to write.
+#[derive(Clone, Debug)]
 pub struct RunState {
-    /// The next output time to write (index into the scenario's output times).
+    /// Index into the scenario's output times.
     pub next_output: usize,
     pub checkpoint: Checkpoint,
 }
 
+#[derive(Serialize, Deserialize)]
+struct Stored {
+    next_output: usize,
+    /// `(materials, config)` as JSON.
+    settings: String,
+    particles: Particles,
+    domain: Domain,
+    time: f64,
+    steps: u64,
+    first_courant_dt: Option<f64>,
+}
+
 pub fn write(path: &Path, state: &RunState) -> anyhow::Result<()> {
+    let c = &state.checkpoint;
+    let stored = Stored {
+        next_output: state.next_output,
+        settings: serde_json::to_string(&(&c.materials, &c.config))?,
+        particles: c.particles.clone(),
+        domain: c.domain,
+        time: c.time,
+        steps: c.steps,
+        first_courant_dt: c.first_courant_dt,
+    };
     let tmp = path.with_extension("tmp");
-    let file = std::io::BufWriter::new(std::fs::File::create(&tmp)?);
-    bincode::serialize_into(file, state)?;
+    bincode::serialize_into(std::io::BufWriter::new(std::fs::File::create(&tmp)?), &stored)?;
     std::fs::rename(&tmp, path)?;
     Ok(())
 }
 
 pub fn read(path: &Path) -> anyhow::Result<RunState> {
-    let file = std::io::BufReader::new(
-        std::fs::File::open(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?,
-    );
-    Ok(bincode::deserialize_from(file)?)
+    let file = std::fs::File::open(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let stored: Stored = bincode::deserialize_from(std::io::BufReader::new(file))
+        .map_err(|e| anyhow::anyhow!("{}: not a collide checkpoint ({e})", path.display()))?;
+    let (materials, config) = serde_json::from_str(&stored.settings)?;
+    Ok(RunState {
+        next_output: stored.next_output,
+        checkpoint: Checkpoint {
+            particles: stored.particles,
+            materials,
+            config,
+            domain: stored.domain,
+            time: stored.time,
+            steps: stored.steps,
+            first_courant_dt: stored.first_courant_dt,
+        },
+    })
 }

@@ -1,0 +1,82 @@
+//! `collide run` end to end: outputs, summary, a clear error for a bad file, and a resumed
+//! run that equals the uninterrupted one bit for bit.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+const SCENARIO: &str = r#"
+name = "resume_check"
+end_time = 4e-5
+output_times = [1e-5, 4e-5]
+[resolution]
+spacing = 0.1
+[[bodies]]
+name = "target"
+shape = { sphere = 0.5 }
+material = "basalt"
+weibull = "ba94"
+[[bodies]]
+name = "projectile"
+shape = { sphere = 0.2 }
+material = "ice"
+[impact]
+target = "target"
+projectile = "projectile"
+speed = 300.0
+impact_parameter = 0.2
+"#;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("collide-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn collide(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_collide")).args(args).arg("--threads").arg("2").output().unwrap()
+}
+
+fn ok(out: std::process::Output) -> serde_json::Value {
+    assert!(out.status.success(), "collide failed: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn resumed_run_equals_the_uninterrupted_one() {
+    let dir = scratch("resume");
+    let file = dir.join("scenario.toml");
+    std::fs::write(&file, SCENARIO).unwrap();
+    let (whole, part) = (dir.join("whole"), dir.join("part"));
+    let summary = ok(collide(&["run", s(&file), "--out", s(&whole)]));
+    assert_eq!(summary["status"], "done");
+    assert_eq!(summary["outputs"].as_array().unwrap().len(), 2);
+    for f in ["snapshot_000.vtu", "snapshot_001.vtu", "damage_000.png", "damage_001.png", "snapshots.pvd", "summary.json"] {
+        assert!(whole.join(f).is_file(), "{f} is written");
+    }
+    let stopped = ok(collide(&["run", s(&file), "--out", s(&part), "--end-time", "1e-5"]));
+    assert_eq!(stopped["outputs"].as_array().unwrap().len(), 1);
+    let resumed = ok(collide(&["run", "--resume", s(&part)]));
+    assert_eq!(resumed["status"], "done");
+    assert_eq!(resumed["steps"], summary["steps"]);
+    let bytes = |d: &Path, f: &str| std::fs::read(d.join(f)).unwrap();
+    assert!(bytes(&whole, "snapshot_001.vtu") == bytes(&part, "snapshot_001.vtu"), "final snapshots differ");
+    assert!(bytes(&whole, "checkpoint.bin") == bytes(&part, "checkpoint.bin"), "final states differ");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_bad_scenario_names_the_field() {
+    let dir = scratch("bad");
+    let file = dir.join("bad.toml");
+    std::fs::write(&file, SCENARIO.replace("speed = 300.0", "speed = -3.0")).unwrap();
+    let out = collide(&["run", s(&file), "--out", s(&dir.join("out"))]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("impact.speed") && err.contains("positive"), "{err}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
