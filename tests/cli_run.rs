@@ -55,7 +55,14 @@ fn resumed_run_equals_the_uninterrupted_one() {
     let summary = ok(collide(&["run", s(&file), "--out", s(&whole)]));
     assert_eq!(summary["status"], "done");
     assert_eq!(summary["outputs"].as_array().unwrap().len(), 2);
-    for f in ["snapshot_000.vtu", "snapshot_001.vtu", "damage_000.png", "damage_001.png", "snapshots.pvd", "summary.json"] {
+    for f in [
+        "snapshot_000.vtu",
+        "snapshot_001.vtu",
+        "damage_000.png",
+        "damage_001.png",
+        "snapshots.pvd",
+        "summary.json",
+    ] {
         assert!(whole.join(f).is_file(), "{f} is written");
     }
     let stopped = ok(collide(&["run", s(&file), "--out", s(&part), "--end-time", "1e-5"]));

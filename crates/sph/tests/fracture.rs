@@ -7,7 +7,7 @@ mod common;
 use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
-use sph::fracture::{seed_flaws, young_modulus, FlawTable, GradyKipp};
+use sph::fracture::{largest_principal_value, seed_flaws, young_modulus, FlawTable, GradyKipp};
 use sph::{Domain, Fracture, Material, Particles, RunConfig, Simulation};
 
 /// ε_j = (j/(k V))^(1/m).
@@ -187,4 +187,85 @@ fn fully_damaged_material_carries_no_tension() {
     let rates = sim.rates().unwrap();
     assert!(rates.pressure.iter().all(|&pr| pr == 0.0), "no tension at D = 1");
     assert!(rates.particle.iter().all(|r| r.dvel.norm() == 0.0), "no force from a fully damaged solid");
+}
+
+/// A thin basalt bar pulled at its ends (initial velocity v = ε̇ x, so the ends separate):
+/// tension builds in the bar. The first flaw to activate is a deliberately weak one placed
+/// off-centre, and it activates when its particle's strain σ_max/E crosses its threshold
+/// (1e-4), far below the strong flaws (1e-3). Once the material is fully damaged the bar
+/// carries no tension: no pressure is negative, and the ends keep their speed.
+#[test]
+fn thin_bar_pulled_at_its_ends() {
+    let m = fracturing_basalt();
+    let rho0 = m.eos.reference_density().unwrap();
+    let e = young_modulus(m.eos.bulk_modulus().unwrap(), m.rheology.cold_shear_modulus());
+    let dx = 0.01;
+    let half_length = 0.3;
+    let mut p = Particles::default();
+    let points = sph::lattice::cubic_points(
+        Vector3::new(-half_length, -0.02, -0.02),
+        Vector3::new(half_length, 0.02, 0.02),
+        dx,
+        |_| true,
+    );
+    let uniform = sph::lattice::Uniform {
+        dx,
+        h_over_dx: 1.2,
+        density: rho0,
+        energy: 0.0,
+        velocity: Vector3::zeros(),
+        material: 0,
+        body: 0,
+    };
+    sph::lattice::push_uniform(&mut p, &points, &uniform);
+    let strain_rate = 200.0;
+    for a in 0..p.len() {
+        p.vel[a] = Vector3::new(strain_rate * p.pos[a].x, 0.0, 0.0);
+    }
+    let site = Vector3::new(0.05, 0.0, 0.0);
+    let weak =
+        (0..p.len()).min_by(|&a, &b| (p.pos[a] - site).norm().total_cmp(&(p.pos[b] - site).norm())).unwrap();
+    let lists: Vec<Vec<f64>> =
+        (0..p.len()).map(|a| if a == weak { vec![1e-4, 2e-3] } else { vec![1e-3, 2e-3] }).collect();
+    p.flaws = FlawTable::from_lists(&lists);
+    let weak_id = p.id[weak];
+    let mut sim = Simulation::new(p, vec![m.clone()], RunConfig::default(), Domain::open()).unwrap();
+    let mut first = None;
+    while first.is_none() && sim.steps() < 5000 {
+        sim.step(f64::INFINITY).unwrap();
+        let p = sim.particles();
+        let activated: Vec<usize> = (0..p.len()).filter(|&a| p.active_flaws[a] > 0).collect();
+        if let Some(&a) = activated.first() {
+            assert_eq!(activated.len(), 1, "only the weak flaw activates first");
+            let pressure = m.eos.pressure_sound_speed_from_density_energy(p.density[a], p.energy[a]).pressure;
+            let strain = largest_principal_value(&(p.stress[a] - Matrix3::identity() * pressure)) / e;
+            assert!((1e-4..1e-3).contains(&strain), "activated at strain {strain}");
+            first = Some(p.id[a]);
+        }
+    }
+    assert_eq!(first, Some(weak_id), "damage starts at the weak flaw");
+    // Fully damaged: every flaw active (the cap n_act/n_flaws is then 1) and D = 1.
+    let p = sim.particles_mut();
+    p.active_flaws.iter_mut().for_each(|n| *n = 2);
+    p.damage_cbrt.iter_mut().for_each(|d| *d = 1.0);
+    let end_speeds = |sim: &Simulation| -> Vec<f64> {
+        let p = sim.particles();
+        let mut v: Vec<(u32, f64)> = (0..p.len())
+            .filter(|&a| p.pos[a].x.abs() > half_length - dx)
+            .map(|a| (p.id[a], p.vel[a].x.abs()))
+            .collect();
+        v.sort_by_key(|x| x.0);
+        v.into_iter().map(|x| x.1).collect()
+    };
+    let before = end_speeds(&sim);
+    let rates = sim.rates().unwrap();
+    assert!(rates.pressure.iter().all(|&pr| pr >= 0.0), "no tension in fully damaged material");
+    for _ in 0..5 {
+        sim.step(f64::INFINITY).unwrap();
+    }
+    let after = end_speeds(&sim);
+    assert_eq!(before.len(), after.len());
+    for (b, a) in before.iter().zip(&after) {
+        assert!((a - b).abs() <= 1e-9 * b, "the ends are still pulled back: {b} -> {a}");
+    }
 }
