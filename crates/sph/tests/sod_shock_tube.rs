@@ -498,6 +498,7 @@ fn run(n_left: usize) -> Figures {
         name: "Sod gas".into(),
         eos: Eos::IdealGas(IdealGas { gamma: GAMMA }),
         rheology: Rheology::Fluid,
+        fracture: sph::Fracture::None,
     };
     let count = particles.len();
     let mut sim = Simulation::new(particles, vec![gas], config, domain).expect("valid set-up");
