@@ -63,6 +63,9 @@ const MOMENTUM_TOLERANCE: f64 = 1e-12;
 const ENERGY_BOUND: f64 = 2.5e-7;
 /// max |L(t) − L(0)| / |L(0)|: the brief's bound, not met (see the module notes).
 const ANGULAR_MOMENTUM_BOUND: f64 = 1e-3;
+/// The measured 3.44e-2, held as a regression bound so that the default suite still catches
+/// a change that makes it worse.
+const ANGULAR_MOMENTUM_REGRESSION_BOUND: f64 = 5e-2;
 
 /// What the run measured.
 #[derive(Debug)]
@@ -190,6 +193,11 @@ fn oblique_collision_conserves_momentum_and_energy() {
         f.max_de <= ENERGY_BOUND,
         "total energy drifted by {:e} of the initial kinetic energy (bound {ENERGY_BOUND:e})",
         f.max_de
+    );
+    assert!(
+        f.max_dl <= ANGULAR_MOMENTUM_REGRESSION_BOUND,
+        "angular momentum moved by {:e} of |L|, worse than the measured 3.44e-2",
+        f.max_dl
     );
 }
 
