@@ -7,6 +7,8 @@
 //! serves HTTP around it.
 
 pub mod bodies;
+pub mod fragments;
 pub mod materials;
 pub mod run;
 pub mod scenario;
+pub mod statistics;
