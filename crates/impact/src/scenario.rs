@@ -10,6 +10,7 @@
 //! output_times = [0.6e-3, 84e-3]    # s after first contact, ascending, ≤ end_time; default [end_time]
 //! self_gravity = false              # accepted now, honoured when self-gravity lands
 //! seed = 1                          # flaw RNG seed (default 1)
+//! water_materials = ["ice"]         # materials counted as water (default: every material named "ice")
 //!
 //! [resolution]
 //! spacing = 0.30                    # lattice spacing Δx (m), the same in every body …
@@ -68,6 +69,10 @@ pub struct Scenario {
     pub self_gravity: bool,
     #[serde(default = "default_seed")]
     pub seed: u64,
+    /// The materials whose mass counts as water, by the name the scenario gives them or
+    /// their own name; by default every material named `ice`.
+    #[serde(default)]
+    pub water_materials: Option<Vec<String>>,
     pub resolution: Resolution,
     #[serde(default)]
     pub run: RunConfig,
@@ -212,6 +217,21 @@ pub struct InitialConditions {
     pub cut_plane_normal: Vector3<f64>,
     /// The target body's index, where an impact names one.
     pub target: Option<usize>,
+    /// The impact as placed, where there is one.
+    pub impact: Option<ImpactSummary>,
+    /// The indices of the materials counted as water.
+    pub water_materials: Vec<u16>,
+}
+
+/// An impact as placed: which bodies, how fast and how far off-centre.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ImpactSummary {
+    pub target: usize,
+    pub projectile: usize,
+    /// The projectile's speed relative to the target (m/s).
+    pub speed: f64,
+    /// The distance between the centre lines (m).
+    pub impact_parameter: f64,
 }
 
 impl Scenario {
@@ -298,6 +318,7 @@ impl Builder<'_> {
         let mut start_time = 0.0;
         let mut contact_point = None;
         let mut target = None;
+        let mut impact = None;
         if let Some(imp) = &s.impact {
             let placed = self.place(imp, &built, &positions, &velocities, spacing)?;
             positions[placed.projectile] = placed.position;
@@ -305,7 +326,14 @@ impl Builder<'_> {
             start_time = placed.start_time;
             contact_point = Some(placed.contact_point);
             target = Some(placed.target);
+            impact = Some(ImpactSummary {
+                target: placed.target,
+                projectile: placed.projectile,
+                speed: imp.speed,
+                impact_parameter: placed.impact_parameter,
+            });
         }
+        let water_materials = self.water_materials(&materials)?;
         let mut particles = Particles::default();
         let mut flaw_lists: Vec<Vec<f64>> = Vec::new();
         let mut summaries = Vec::new();
@@ -380,7 +408,41 @@ impl Builder<'_> {
             contact_point,
             cut_plane_normal,
             target,
+            impact,
+            water_materials,
         })
+    }
+
+    /// The run's material indices named by `water_materials` (by the scenario's name for
+    /// them or their own), or every material named `ice` by default.
+    fn water_materials(
+        &self,
+        materials: &[(String, Option<String>, Material)],
+    ) -> Result<Vec<u16>, ScenarioError> {
+        let Some(names) = &self.s.water_materials else {
+            return Ok((0..materials.len() as u16)
+                .filter(|&i| materials[i as usize].2.name == "ice")
+                .collect());
+        };
+        let mut out = Vec::new();
+        for (k, name) in names.iter().enumerate() {
+            let matching: Vec<u16> = (0..materials.len() as u16)
+                .filter(|&i| {
+                    let (key, _, m) = &materials[i as usize];
+                    key == name || &m.name == name
+                })
+                .collect();
+            if matching.is_empty() {
+                return Err(self.bad(
+                    format!("water_materials[{k}]"),
+                    format!("no material of the run is called `{name}`"),
+                ));
+            }
+            out.extend(matching);
+        }
+        out.sort_unstable();
+        out.dedup();
+        Ok(out)
     }
 
     fn spacing(&self) -> Result<f64, ScenarioError> {
@@ -670,6 +732,7 @@ impl Builder<'_> {
         Ok(Placement {
             target: t,
             projectile: p,
+            impact_parameter: b,
             position: start + shift,
             velocity: velocities[t] + v_rel,
             start_time: -gap_time,
@@ -681,6 +744,7 @@ impl Builder<'_> {
 struct Placement {
     target: usize,
     projectile: usize,
+    impact_parameter: f64,
     position: Vector3<f64>,
     velocity: Vector3<f64>,
     start_time: f64,

@@ -115,6 +115,17 @@ impact_parameter = 1.0
 fn the_reference_file_is_good() {
     let ic = Scenario::from_toml_str(GOOD, "good.toml").unwrap().build("good.toml").unwrap();
     assert_eq!(ic.bodies.len(), 2);
+    // The impact as placed, and the water: by default every material named `ice`.
+    let imp = ic.impact.unwrap();
+    assert_eq!((imp.target, imp.projectile, imp.speed, imp.impact_parameter), (0, 1, 100.0, 1.0));
+    let ice: Vec<u16> =
+        (0..ic.materials.len() as u16).filter(|&i| ic.materials[i as usize].name == "ice").collect();
+    assert_eq!(ice.len(), 1);
+    assert_eq!(ic.water_materials, ice);
+    let named =
+        GOOD.replacen("end_time = 1e-3", "end_time = 1e-3\nwater_materials = [\"basalt\", \"ice\"]", 1);
+    let ic = Scenario::from_toml_str(&named, "named.toml").unwrap().build("named.toml").unwrap();
+    assert_eq!(ic.water_materials, vec![0, 1]);
 }
 
 #[test]
@@ -137,6 +148,7 @@ fn bad_files_get_errors_naming_field_and_reason() {
         ("projectile = \"projectile\"", "projectile = \"target\"", &["impact.projectile", "differ"]),
         ("name = \"projectile\"", "name = \"target\"", &["bodies[1].name", "twice"]),
         ("speed = 100.0", "speed = 100.0\nsped = 1.0", &["unknown field", "sped"]),
+        ("end_time = 1e-3", "end_time = 1e-3\nwater_materials = [\"brine\"]", &["water_materials[0]", "brine"]),
         (
             "material = \"ice\"",
             "layers = [{ material = \"basalt\", mass_fraction = 0.5 }, { material = \"ice\", mass_fraction = 0.4 }]",
