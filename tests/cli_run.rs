@@ -1,5 +1,6 @@
-//! `collide run` end to end: outputs, summary, a clear error for a bad file, and a resumed
-//! run that equals the uninterrupted one bit for bit.
+//! `collide run` end to end: outputs, summary (with fragment, aggregate, water and outcome
+//! statistics), a clear error for a bad file, and a resumed run that equals the
+//! uninterrupted one bit for bit.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -70,6 +71,23 @@ fn resumed_run_equals_the_uninterrupted_one() {
     let resumed = ok(collide(&["run", "--resume", s(&part)]));
     assert_eq!(resumed["status"], "done");
     assert_eq!(resumed["steps"], summary["steps"]);
+    // Fragments, aggregates, water and outcome of the final state; the resumed run carries
+    // the peak energies over, so its statistics equal the uninterrupted run's exactly.
+    for key in ["fragments", "aggregates", "water", "outcome"] {
+        assert!(summary[key].is_object(), "summary.json has \"{key}\"");
+        assert_eq!(resumed[key], summary[key], "{key} after resume");
+    }
+    for variant in ["plain", "damage_aware"] {
+        let bins = &summary["water"][variant]["bins"];
+        let sum: f64 =
+            ["retained", "bound_below_cut", "unbound"].iter().map(|k| bins[k].as_f64().unwrap()).sum();
+        // The bound for the water bookkeeping: 1e-14 relative.
+        assert!((sum / bins["initial"].as_f64().unwrap() - 1.0).abs() < 1e-14, "{variant}: {bins}");
+        assert!(summary["outputs"][0]["statistics"][variant]["fragments"].as_u64().unwrap() >= 1);
+        let measured = &summary["outcome"]["measured"][variant];
+        assert!(measured["class"].is_string() && measured["largest_fraction"].as_f64().unwrap() > 0.0);
+    }
+    assert!(summary["outcome"]["prediction"]["q_r"].as_f64().unwrap() > 0.0);
     let bytes = |d: &Path, f: &str| std::fs::read(d.join(f)).unwrap();
     assert!(bytes(&whole, "snapshot_001.vtu") == bytes(&part, "snapshot_001.vtu"), "final snapshots differ");
     assert!(bytes(&whole, "checkpoint.bin") == bytes(&part, "checkpoint.bin"), "final states differ");

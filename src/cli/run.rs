@@ -1,6 +1,7 @@
 //! `collide run SCENARIO --out DIR` and `collide run --resume DIR`: a scenario from a file,
 //! with a progress bar, snapshots and damage pictures at the output times, a restart
-//! checkpoint, and `DIR/summary.json`.
+//! checkpoint, and `DIR/summary.json` — with fragments, aggregates, water and outcome
+//! statistics of the final state (and a brief record of them at every output time).
 
 use crate::output::checkpoint::{self, RunState};
 use crate::output::picture::{write_damage_picture, View};
@@ -9,6 +10,10 @@ use anyhow::Context as _;
 use clap::Args;
 use impact::run::{damaged_mass_fractions, drive, RunEvent};
 use impact::scenario::{BodySummary, InitialConditions, Scenario};
+use impact::statistics::{
+    AggregateSummary, Analysis, BriefStatistics, FragmentSummary, ImpactStatistics, OutcomeReport,
+    PeakEnergy, PerLinking, WaterReport,
+};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use sph::{Diagnostics, RunEnd, Simulation};
@@ -43,6 +48,9 @@ struct OutputRecord {
     picture: String,
     /// Per body: the mass fractions with D > 0.5 and D > 0.9.
     damage: Vec<BodyDamage>,
+    /// Fragment and aggregate counts, largest fractions and water bins, per fragment variant.
+    #[serde(default)]
+    statistics: Option<PerLinking<BriefStatistics>>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -70,6 +78,24 @@ struct Summary {
     diagnostics_start: Diagnostics,
     diagnostics_end: Diagnostics,
     outputs: Vec<OutputRecord>,
+    /// The statistics of the final state (absent while running, or if the run failed).
+    #[serde(default)]
+    fragments: Option<PerLinking<FragmentSummary>>,
+    #[serde(default)]
+    aggregates: Option<PerLinking<AggregateSummary>>,
+    #[serde(default)]
+    water: Option<PerLinking<WaterReport>>,
+    #[serde(default)]
+    outcome: Option<OutcomeReport>,
+}
+
+impl Summary {
+    fn set_statistics(&mut self, s: ImpactStatistics) {
+        self.fragments = Some(s.fragments);
+        self.aggregates = Some(s.aggregates);
+        self.water = Some(s.water);
+        self.outcome = s.outcome;
+    }
 }
 
 /// The scenario is kept beside the outputs, so that a resumed run rebuilds the same
@@ -123,8 +149,13 @@ fn fresh(scenario_path: &Path, out: &Path, end_time: Option<f64>) -> anyhow::Res
         diagnostics_start: d,
         diagnostics_end: d,
         outputs: Vec::new(),
+        fragments: None,
+        aggregates: None,
+        water: None,
+        outcome: None,
     };
-    continue_run(out, &ic, sim, 0, summary, end_time)
+    let peak = PeakEnergy::new(sim.particles());
+    continue_run(out, &ic, sim, 0, peak, summary, end_time)
 }
 
 fn resume(dir: &Path, end_time: Option<f64>) -> anyhow::Result<serde_json::Value> {
@@ -136,7 +167,8 @@ fn resume(dir: &Path, end_time: Option<f64>) -> anyhow::Result<serde_json::Value
     let state = checkpoint::read(&dir.join(CHECKPOINT))?;
     let summary: Summary = serde_json::from_str(&std::fs::read_to_string(dir.join(SUMMARY))?)?;
     let sim = Simulation::from_checkpoint(state.checkpoint)?;
-    continue_run(dir, &ic, sim, state.next_output, summary, end_time)
+    let peak = PeakEnergy::from_by_id(state.peak_energy);
+    continue_run(dir, &ic, sim, state.next_output, peak, summary, end_time)
 }
 
 fn time_label(t: f64, end_time: f64) -> String {
@@ -152,10 +184,12 @@ fn continue_run(
     ic: &InitialConditions,
     mut sim: Simulation,
     next_output: usize,
+    mut peak: PeakEnergy,
     mut summary: Summary,
     end_time: Option<f64>,
 ) -> anyhow::Result<serde_json::Value> {
     let end = end_time.unwrap_or(ic.end_time);
+    let analysis = Analysis::from_initial_conditions(ic);
     summary.end_time = end;
     let start = Instant::now();
     let wall_before = summary.wall_seconds;
@@ -171,7 +205,8 @@ fn continue_run(
     let mut snapshots: Vec<(f64, String)> =
         summary.outputs.iter().map(|o| (o.time, o.snapshot.clone())).collect();
     let result = drive(&mut sim, &ic.output_times, next_output, end, |event| match event {
-        RunEvent::Step(p) => {
+        RunEvent::Step { progress: p, sim } => {
+            peak.update(sim.particles());
             let elapsed = last_steps.1.elapsed().as_secs_f64();
             if elapsed > 0.5 {
                 steps_per_second = (p.steps - last_steps.0) as f64 / elapsed;
@@ -187,39 +222,52 @@ fn continue_run(
             ));
             ControlFlow::Continue(())
         }
-        RunEvent::Output { index, time, sim } => match write_output(out, ic, sim, index, time, end) {
-            Ok(record) => {
-                snapshots.push((time, record.snapshot.clone()));
-                summary.outputs.push(record);
-                let state = RunState { next_output: index + 1, checkpoint: sim.checkpoint() };
-                summary.time = sim.time();
-                summary.steps = sim.steps();
-                summary.diagnostics_end = sim.diagnostics();
-                summary.wall_seconds = wall_before + start.elapsed().as_secs_f64();
-                let saved = checkpoint::write(&out.join(CHECKPOINT), &state)
-                    .and_then(|_| {
-                        write_collection(&out.join("snapshots.pvd"), &snapshots).map_err(Into::into)
-                    })
-                    .and_then(|_| write_summary(out, &summary));
-                match saved {
-                    Ok(()) => ControlFlow::Continue(()),
-                    Err(e) => {
-                        write_error = Some(e);
-                        ControlFlow::Break(())
+        RunEvent::Output { index, time, sim } => {
+            match write_output(out, ic, sim, index, time, end).and_then(|mut record| {
+                record.statistics = Some(analysis.analyse(sim.particles(), &peak)?.brief());
+                Ok(record)
+            }) {
+                Ok(record) => {
+                    snapshots.push((time, record.snapshot.clone()));
+                    summary.outputs.push(record);
+                    let state = RunState {
+                        next_output: index + 1,
+                        checkpoint: sim.checkpoint(),
+                        peak_energy: peak.by_id().to_vec(),
+                    };
+                    summary.time = sim.time();
+                    summary.steps = sim.steps();
+                    summary.diagnostics_end = sim.diagnostics();
+                    summary.wall_seconds = wall_before + start.elapsed().as_secs_f64();
+                    let saved = checkpoint::write(&out.join(CHECKPOINT), &state)
+                        .and_then(|_| {
+                            write_collection(&out.join("snapshots.pvd"), &snapshots).map_err(Into::into)
+                        })
+                        .and_then(|_| write_summary(out, &summary));
+                    match saved {
+                        Ok(()) => ControlFlow::Continue(()),
+                        Err(e) => {
+                            write_error = Some(e);
+                            ControlFlow::Break(())
+                        }
                     }
                 }
+                Err(e) => {
+                    write_error = Some(e);
+                    ControlFlow::Break(())
+                }
             }
-            Err(e) => {
-                write_error = Some(e);
-                ControlFlow::Break(())
-            }
-        },
+        }
     });
     bar.finish_and_clear();
     summary.time = sim.time();
     summary.steps = sim.steps();
     summary.diagnostics_end = sim.diagnostics();
     summary.wall_seconds = wall_before + start.elapsed().as_secs_f64();
+    let result = result.map_err(anyhow::Error::from).and_then(|end| {
+        summary.set_statistics(analysis.analyse(sim.particles(), &peak)?);
+        Ok(end)
+    });
     summary.peak_rss_bytes = crate::cli::peak_rss_bytes();
     match (result, write_error) {
         (_, Some(e)) => {
@@ -228,7 +276,7 @@ fn continue_run(
         }
         (Err(e), None) => {
             summary.status = "failed".into();
-            summary.error = Some(e.to_string());
+            summary.error = Some(format!("{e:#}"));
         }
         (Ok(RunEnd::Reached), None) => summary.status = "done".into(),
         (Ok(RunEnd::Stopped), None) => summary.status = "stopped".into(),
@@ -293,5 +341,5 @@ fn write_output(
             mass_fraction_d_above_0_9: most[i],
         })
         .collect();
-    Ok(OutputRecord { time, snapshot, picture, damage })
+    Ok(OutputRecord { time, snapshot, picture, damage, statistics: None })
 }

@@ -7,12 +7,15 @@ use serde::{Deserialize, Serialize};
 use sph::{Checkpoint, Domain, Particles};
 use std::path::Path;
 
-/// What a resumed run needs: the simulation and the next output time to write.
+/// What a resumed run needs: the simulation, the next output time to write, and each
+/// particle's peak specific energy so far.
 #[derive(Clone, Debug)]
 pub struct RunState {
     /// Index into the scenario's output times.
     pub next_output: usize,
     pub checkpoint: Checkpoint,
+    /// By particle id (J/kg).
+    pub peak_energy: Vec<f64>,
 }
 
 #[derive(Serialize, Deserialize)]
@@ -25,6 +28,7 @@ struct Stored {
     time: f64,
     steps: u64,
     first_courant_dt: Option<f64>,
+    peak_energy: Vec<f64>,
 }
 
 pub fn write(path: &Path, state: &RunState) -> anyhow::Result<()> {
@@ -37,6 +41,7 @@ pub fn write(path: &Path, state: &RunState) -> anyhow::Result<()> {
         time: c.time,
         steps: c.steps,
         first_courant_dt: c.first_courant_dt,
+        peak_energy: state.peak_energy.clone(),
     };
     let tmp = path.with_extension("tmp");
     bincode::serialize_into(std::io::BufWriter::new(std::fs::File::create(&tmp)?), &stored)?;
@@ -60,5 +65,6 @@ pub fn read(path: &Path) -> anyhow::Result<RunState> {
             steps: stored.steps,
             first_courant_dt: stored.first_courant_dt,
         },
+        peak_energy: stored.peak_energy,
     })
 }

@@ -5,8 +5,8 @@ use std::ops::ControlFlow;
 
 /// What a driven run reports.
 pub enum RunEvent<'a> {
-    /// After every step.
-    Step(&'a Progress),
+    /// After every step, with the state the step reached (e.g. to track peak energies).
+    Step { progress: &'a Progress, sim: &'a Simulation },
     /// The state has reached output time `index` (exactly).
     Output { index: usize, time: f64, sim: &'a Simulation },
 }
@@ -24,14 +24,35 @@ pub fn drive(
         if time > end_time {
             break;
         }
-        if sim.run(time, |p| observer(RunEvent::Step(p)))? == RunEnd::Stopped {
+        if run_to(sim, time, &mut observer)? == RunEnd::Stopped {
             return Ok(RunEnd::Stopped);
         }
         if observer(RunEvent::Output { index, time, sim }).is_break() {
             return Ok(RunEnd::Stopped);
         }
     }
-    sim.run(end_time, |p| observer(RunEvent::Step(p)))
+    run_to(sim, end_time, &mut observer)
+}
+
+/// [`Simulation::run`] to `t_end` one step per call, so that the observer sees the state
+/// after every step (the simulation's own observer cannot: the run holds the simulation).
+/// Stepping is the same as in one call, so results are identical.
+fn run_to(
+    sim: &mut Simulation,
+    t_end: f64,
+    observer: &mut impl FnMut(RunEvent) -> ControlFlow<()>,
+) -> Result<RunEnd, SphError> {
+    loop {
+        let mut stepped = None;
+        let end = sim.run(t_end, |p| {
+            stepped = Some(*p);
+            ControlFlow::Break(())
+        })?;
+        let Some(progress) = stepped else { return Ok(end) };
+        if observer(RunEvent::Step { progress: &progress, sim }).is_break() {
+            return Ok(RunEnd::Stopped);
+        }
+    }
 }
 
 /// Per body, the fraction of its mass with damage D above `threshold`.
