@@ -35,6 +35,55 @@ impl Default for Xsph {
     }
 }
 
+/// How the gravitational field is summed.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Summation {
+    /// A Barnes & Hut (1986) octree with monopole and quadrupole moments: O(N log N), with
+    /// errors set by the opening angle.
+    #[default]
+    Tree,
+    /// Direct summation over all pairs: O(N²), exact to rounding. The reference for tests,
+    /// and the cheaper choice for a few hundred particles.
+    Direct,
+}
+
+/// Self-gravity (PHYSICS.md, "Self-gravity"): Newtonian gravity between all particles,
+/// softened inside 2 h_ab with the SPH kernel itself (Price & Monaghan 2007), so that each
+/// particle's mass is spread exactly as the density estimate spreads it.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SelfGravity {
+    /// Opening angle θ of the tree: a cell of side s whose centre of mass lies farther than
+    /// s/θ + δ (δ the offset of the centre of mass from the cell's centre; Barnes 1994) is
+    /// taken as one multipole (and only beyond the softening range of all its particles);
+    /// 0.5 (PHYSICS.md), where the rms force error with quadrupoles is ~6e-4 and its 99th
+    /// percentile ~2e-3 (`tests/gravity.rs`). Smaller is more accurate and slower; 0 opens
+    /// every cell (direct summation through the tree).
+    pub opening_angle: f64,
+    /// The Newtonian constant of gravitation G (m³ kg⁻¹ s⁻²); 6.674 30 × 10⁻¹¹, the CODATA
+    /// 2018 value (Tiesinga et al. 2021). Tests of scaled problems may set another value.
+    pub gravitational_constant: f64,
+    /// Tree or direct summation.
+    pub summation: Summation,
+    /// The most particles a tree leaf holds; 16. Leaves are summed particle by particle;
+    /// smaller leaves mean deeper trees and longer walks, larger ones more pair terms (16
+    /// and 32 were the fastest of 4–64 at 10k and 100k particles, 20% ahead of 8). The
+    /// result depends on it only within the tree's error.
+    pub leaf_size: usize,
+}
+
+impl Default for SelfGravity {
+    fn default() -> Self {
+        Self {
+            opening_angle: 0.5,
+            gravitational_constant: 6.674_30e-11,
+            summation: Summation::Tree,
+            leaf_size: 16,
+        }
+    }
+}
+
 /// The numerical configuration of a run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -83,6 +132,9 @@ pub struct RunConfig {
     /// Re-sort particles by cell every this many steps, for cache locality; 0 = only at
     /// start.
     pub reorder_interval: u64,
+    /// Self-gravity, when on (off by default: below ~100 m the bodies' own gravity is
+    /// negligible against their strength, and the seed's 10 m runs neglect it).
+    pub self_gravity: Option<SelfGravity>,
 }
 
 impl Default for RunConfig {
@@ -106,6 +158,7 @@ impl Default for RunConfig {
             max_dt: None,
             neighbour_skin: 0.1,
             reorder_interval: 50,
+            self_gravity: None,
         }
     }
 }

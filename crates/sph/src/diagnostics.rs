@@ -21,12 +21,23 @@ pub struct Diagnostics {
     /// Σ m u (J). The shear elastic energy is part of u (the energy equation books the work
     /// of S on ε̇ into u), so it is reported here, not added again.
     pub internal_energy: f64,
-    /// Kinetic plus internal energy (J).
+    /// Gravitational potential energy ½ Σ m Φ (J, negative), Φ the softened potential of
+    /// [`crate::gravity`] (self terms included); zero when self-gravity is off.
+    #[serde(default)]
+    pub potential_energy: f64,
+    /// Kinetic plus internal plus gravitational potential energy (J).
     pub total_energy: f64,
 }
 
 impl Diagnostics {
+    /// The diagnostics without self-gravity (potential energy zero).
     pub fn of(p: &Particles) -> Self {
+        Self::with_potential(p, &[])
+    }
+
+    /// The diagnostics with the gravitational potential Φ of each particle (J/kg, by index;
+    /// empty for none), which adds ½ Σ m Φ to the total energy.
+    pub fn with_potential(p: &Particles, potential: &[f64]) -> Self {
         let mut mass = 0.0;
         let mut momentum = Vector3::zeros();
         let mut angular = Vector3::zeros();
@@ -43,6 +54,7 @@ impl Diagnostics {
             kinetic += 0.5 * m * v.norm_squared();
             internal += m * p.energy[i];
         }
+        let potential_energy = crate::gravity::potential_energy(&p.mass, potential);
         Self {
             mass,
             momentum: momentum.into(),
@@ -50,7 +62,8 @@ impl Diagnostics {
             momentum_scale: scale,
             kinetic_energy: kinetic,
             internal_energy: internal,
-            total_energy: kinetic + internal,
+            potential_energy,
+            total_energy: kinetic + internal + potential_energy,
         }
     }
 }

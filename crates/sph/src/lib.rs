@@ -13,6 +13,7 @@ pub mod domain;
 pub mod eos;
 pub mod error;
 pub mod fracture;
+pub mod gravity;
 pub mod kernel;
 pub mod lattice;
 pub mod material;
@@ -22,7 +23,7 @@ pub mod rates;
 pub mod rheology;
 pub mod simulation;
 
-pub use config::{ArtificialStress, RunConfig, Xsph};
+pub use config::{ArtificialStress, RunConfig, SelfGravity, Summation, Xsph};
 pub use diagnostics::Diagnostics;
 pub use domain::{Domain, Periodic};
 pub use eos::Eos;

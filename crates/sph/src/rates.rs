@@ -11,6 +11,9 @@
 //!    viscosity, and XSPH; then per particle the corrected ∇v and the Hooke–Jaumann rate.
 //!
 //! All pair terms use ∇_a W_ab = ∇W(x_a − x_b, h_ab), exactly antisymmetric.
+//!
+//! With self-gravity on, a third pass adds each particle's gravitational acceleration
+//! ([`crate::gravity`]) to dv/dt, after the pair sum, and keeps the potential.
 
 use crate::artificial_stress;
 use crate::artificial_viscosity::pi_ab;
@@ -20,6 +23,7 @@ use crate::fracture::{
     active_flaws, damage_cap, damage_growth_rate, damaged_pressure, largest_principal_value, young_modulus,
     Fracture,
 };
+use crate::gravity::{self, Sources};
 use crate::material::Material;
 use crate::neighbours::NeighbourList;
 use crate::particles::Particles;
@@ -66,6 +70,8 @@ pub struct Rates {
     /// The pressure used: the EOS value, with tension reduced by (1 − D).
     pub pressure: Vec<f64>,
     pub sound_speed: Vec<f64>,
+    /// The gravitational potential Φ (J/kg) of each particle; empty when self-gravity is off.
+    pub gravitational_potential: Vec<f64>,
 }
 
 /// Everything an evaluation reads besides the particles.
@@ -230,7 +236,7 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
             sigma_over_rho2: one.local[b].sigma_over_rho2,
         })
         .collect();
-    let particle = (0..p.len())
+    let mut particle = (0..p.len())
         .into_par_iter()
         .map(|a| {
             let me = &partners[a];
@@ -330,6 +336,14 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
                 corrected,
             }
         })
-        .collect();
-    Rates { particle, pressure: one.pressure, sound_speed: one.sound_speed }
+        .collect::<Vec<_>>();
+    let gravitational_potential = match &cfg.self_gravity {
+        Some(g) => {
+            let fields = gravity::field(&Sources { pos: &p.pos, mass: &p.mass, h: &p.h }, g, kernel);
+            particle.par_iter_mut().zip(&fields).for_each(|(r, f)| r.dvel += f.acceleration);
+            fields.iter().map(|f| f.potential).collect()
+        }
+        None => Vec::new(),
+    };
+    Rates { particle, pressure: one.pressure, sound_speed: one.sound_speed, gravitational_potential }
 }

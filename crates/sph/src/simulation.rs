@@ -5,6 +5,7 @@ use crate::diagnostics::Diagnostics;
 use crate::domain::Domain;
 use crate::error::SphError;
 use crate::fracture::{damage_cap, FlawTable};
+use crate::gravity::{self, Sources};
 use crate::material::Material;
 use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
@@ -117,7 +118,7 @@ impl Simulation {
         if particles.flaws.is_empty() {
             particles.flaws = FlawTable::without_flaws(particles.len());
         }
-        validate(&particles, &materials, &config)?;
+        validate(&particles, &materials, &config, &domain)?;
         let mut sim = Self {
             particles,
             ranges: Vec::new(),
@@ -161,7 +162,7 @@ impl Simulation {
     /// Continues from a checkpoint. The particle order is kept as saved (so results are
     /// bit-identical to the uninterrupted run); materials must be contiguous ranges.
     pub fn from_checkpoint(c: Checkpoint) -> Result<Self, SphError> {
-        validate(&c.particles, &c.materials, &c.config)?;
+        validate(&c.particles, &c.materials, &c.config, &c.domain)?;
         let mut ranges = vec![0..0; c.materials.len()];
         let mut at = 0;
         for (m, range) in ranges.iter_mut().enumerate() {
@@ -221,8 +222,19 @@ impl Simulation {
         self.steps
     }
 
+    /// The conserved quantities of the current state; with self-gravity on, the potential
+    /// energy is evaluated with the run's own summation (tree or direct).
     pub fn diagnostics(&self) -> Diagnostics {
-        Diagnostics::of(&self.particles)
+        let p = &self.particles;
+        match &self.config.self_gravity {
+            Some(g) => {
+                let fields =
+                    gravity::field(&Sources { pos: &p.pos, mass: &p.mass, h: &p.h }, g, self.config.kernel);
+                let potential: Vec<f64> = fields.iter().map(|f| f.potential).collect();
+                Diagnostics::with_potential(p, &potential)
+            }
+            None => Diagnostics::of(p),
+        }
     }
 
     /// One right-hand side of the current state.
@@ -530,7 +542,12 @@ fn check_finite(p: &Particles, time: f64) -> Result<(), SphError> {
     Err(SphError::NonFinite { particle_id: p.id[a], field, value, time })
 }
 
-fn validate(p: &Particles, materials: &[Material], config: &RunConfig) -> Result<(), SphError> {
+fn validate(
+    p: &Particles,
+    materials: &[Material],
+    config: &RunConfig,
+    domain: &Domain,
+) -> Result<(), SphError> {
     let n = p.len();
     let lens = [
         p.vel.len(),
@@ -587,6 +604,28 @@ fn validate(p: &Particles, materials: &[Material], config: &RunConfig) -> Result
     }
     if !(config.courant > 0.0 && config.courant <= 1.0) {
         return Err(SphError::InvalidSetup(format!("courant must be in (0, 1], got {}", config.courant)));
+    }
+    if let Some(g) = &config.self_gravity {
+        if !(g.opening_angle >= 0.0 && g.opening_angle.is_finite()) {
+            return Err(SphError::InvalidSetup(format!(
+                "self_gravity.opening_angle must be non-negative and finite, got {}",
+                g.opening_angle
+            )));
+        }
+        if !(g.gravitational_constant > 0.0 && g.gravitational_constant.is_finite()) {
+            return Err(SphError::InvalidSetup(format!(
+                "self_gravity.gravitational_constant must be positive and finite, got {}",
+                g.gravitational_constant
+            )));
+        }
+        if g.leaf_size == 0 {
+            return Err(SphError::InvalidSetup("self_gravity.leaf_size must be at least 1".into()));
+        }
+        if domain.periodic.iter().any(Option::is_some) {
+            return Err(SphError::InvalidSetup(
+                "self-gravity needs an open domain (a periodic one would need Ewald summation)".into(),
+            ));
+        }
     }
     check_finite(p, 0.0)
 }
