@@ -8,7 +8,7 @@
 //! description = "…"                 # free text
 //! end_time = 84e-3                  # s after first contact (t = 0 is first contact)
 //! output_times = [0.6e-3, 84e-3]    # s after first contact, ascending, ≤ end_time; default [end_time]
-//! self_gravity = false              # accepted now, honoured when self-gravity lands
+//! self_gravity = false              # default: on when a body is larger than 100 m (below)
 //! seed = 1                          # flaw RNG seed (default 1)
 //!
 //! [resolution]
@@ -18,6 +18,7 @@
 //!
 //! [run]                             # RunConfig overrides (sph::RunConfig field names)
 //! courant = 0.3
+//! # self_gravity = { opening_angle = 0.3 }   # sph::SelfGravity parameters, when gravity is on
 //!
 //! [[bodies]]
 //! name = "target"
@@ -40,6 +41,17 @@
 //! # angle_deg = 30.0                # … or the angle from the surface normal (spheres): b = (R_t + R_p) sin θ
 //! offset_direction = [0.0, 1.0, 0.0]   # the side the offset goes to
 //! ```
+//!
+//! # Self-gravity
+//!
+//! `self_gravity = true` turns on [`sph::SelfGravity`] with its defaults (θ = 0.5, CODATA G,
+//! tree summation), or with the parameters of a `[run.self_gravity]` table; `false` turns it
+//! off (a `[run.self_gravity]` table is then an error, as the two contradict each other).
+//! Left out, gravity is on when any body is larger than about 100 m — when its largest
+//! semi-axis (or a single particle's radius) exceeds [`SELF_GRAVITY_SIZE`] — or when
+//! `[run.self_gravity]` gives its parameters, and off otherwise: below ~100 m the bodies'
+//! own gravity is negligible against their strength (PHYSICS.md, "Self-gravity"; the seed's
+//! 10 m bodies neglect it), above it gravity decides what stays bound.
 
 use crate::bodies::{
     lattice_body, spacing_for_count, Lattice, LatticePhase, Layer, Shape, CENTRED_BETWEEN_NODES,
@@ -64,8 +76,10 @@ pub struct Scenario {
     pub end_time: f64,
     #[serde(default)]
     pub output_times: Vec<f64>,
+    /// Whether the bodies attract each other; `None` (left out) chooses by size (module
+    /// docs, "Self-gravity").
     #[serde(default)]
-    pub self_gravity: bool,
+    pub self_gravity: Option<bool>,
     #[serde(default = "default_seed")]
     pub seed: u64,
     pub resolution: Resolution,
@@ -79,6 +93,10 @@ pub struct Scenario {
 fn default_seed() -> u64 {
     1
 }
+
+/// The body size (m) above which self-gravity is on unless the scenario says otherwise: the
+/// largest semi-axis of any body (PHYSICS.md, "Self-gravity": bodies above ~100 m).
+pub const SELF_GRAVITY_SIZE: f64 = 100.0;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -204,6 +222,7 @@ pub struct InitialConditions {
     pub bodies: Vec<BodySummary>,
     /// The lattice spacing Δx (m).
     pub spacing: f64,
+    /// Whether self-gravity is on (as `config.self_gravity` says), after the size default.
     pub self_gravity: bool,
     /// Where the first interacting pair meets at t = 0 (the midpoint), if there is an impact.
     pub contact_point: Option<Vector3<f64>>,
@@ -291,6 +310,9 @@ impl Builder<'_> {
         for (i, b) in s.bodies.iter().enumerate() {
             built.push(self.body(i, b, spacing, kernel.h_over_dx(), &mut materials)?);
         }
+        let mut config = s.run.clone();
+        let self_gravity = self.self_gravity(&built)?;
+        config.self_gravity = self_gravity.then(|| s.run.self_gravity.unwrap_or_default());
         let mut positions: Vec<Vector3<f64>> =
             s.bodies.iter().map(|b| Vector3::from(b.position.unwrap_or([0.0; 3]))).collect();
         let mut velocities: Vec<Vector3<f64>> =
@@ -369,18 +391,45 @@ impl Builder<'_> {
             name: s.name.clone(),
             particles,
             materials: materials.into_iter().map(|(_, _, m)| m).collect(),
-            config: s.run.clone(),
+            config,
             domain: Domain::open(),
             start_time,
             end_time: s.end_time,
             output_times,
             bodies: summaries,
             spacing,
-            self_gravity: s.self_gravity,
+            self_gravity,
             contact_point,
             cut_plane_normal,
             target,
         })
+    }
+
+    /// Whether self-gravity is on: as the scenario says, or by size when it leaves it out
+    /// (module docs, "Self-gravity").
+    fn self_gravity(&self, built: &[BuiltBody]) -> Result<bool, ScenarioError> {
+        let s = self.s;
+        let parameters = s.run.self_gravity.is_some();
+        match s.self_gravity {
+            Some(false) if parameters => Err(self.bad(
+                "run.self_gravity",
+                "sets gravity parameters, but `self_gravity = false` turns gravity off",
+            )),
+            Some(on) => Ok(on),
+            None => {
+                let largest = s
+                    .bodies
+                    .iter()
+                    .zip(built)
+                    .map(|(b, body)| match (body.single_radius, b.shape) {
+                        (Some(r), _) => r,
+                        (None, Some(shape)) => shape.semi_axes().into_iter().fold(0.0, f64::max),
+                        (None, None) => 0.0,
+                    })
+                    .fold(0.0, f64::max);
+                Ok(parameters || largest > SELF_GRAVITY_SIZE)
+            }
+        }
     }
 
     fn spacing(&self) -> Result<f64, ScenarioError> {

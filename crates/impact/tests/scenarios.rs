@@ -153,3 +153,61 @@ fn bad_files_get_errors_naming_field_and_reason() {
         assert!(e.starts_with("bad.toml"), "{e}");
     }
 }
+
+/// Two basalt spheres of radius `radius` (m), 4 lattice spacings across each radius, with
+/// `extra` appended to the top-level keys and `run` as the `[run]` table.
+fn spheres(radius: f64, extra: &str, run: &str) -> Result<InitialConditions, String> {
+    let text = format!(
+        r#"
+name = "g"
+end_time = 1.0
+{extra}
+[resolution]
+spacing = {spacing}
+[run]
+{run}
+[[bodies]]
+name = "target"
+shape = {{ sphere = {radius} }}
+material = "basalt"
+[[bodies]]
+name = "projectile"
+shape = {{ sphere = {half} }}
+material = "basalt"
+[impact]
+target = "target"
+projectile = "projectile"
+speed = 10.0
+impact_parameter = 0.0
+"#,
+        spacing = radius / 4.0,
+        half = radius / 2.0,
+    );
+    Scenario::from_toml_str(&text, "g.toml").and_then(|s| s.build("g.toml")).map_err(|e| e.to_string())
+}
+
+/// Left out, self-gravity follows the size rule (on above 100 m, PHYSICS.md "Self-gravity");
+/// given, the flag wins; `[run.self_gravity]` sets the parameters, and contradicts `false`.
+#[test]
+fn self_gravity_is_on_for_bodies_above_100_m_unless_the_scenario_says_otherwise() {
+    let default = sph::SelfGravity::default();
+    let big = spheres(1_000.0, "", "").unwrap();
+    assert!(big.self_gravity);
+    assert_eq!(big.config.self_gravity, Some(default));
+    let small = spheres(10.0, "", "").unwrap();
+    assert!(!small.self_gravity);
+    assert_eq!(small.config.self_gravity, None);
+    // 100 m is the threshold itself, which is not "larger than 100 m".
+    assert!(!spheres(100.0, "", "").unwrap().self_gravity);
+    assert_eq!(spheres(1_000.0, "self_gravity = false", "").unwrap().config.self_gravity, None);
+    assert_eq!(spheres(10.0, "self_gravity = true", "").unwrap().config.self_gravity, Some(default));
+    let tuned = spheres(10.0, "", "self_gravity = { opening_angle = 0.3 }").unwrap();
+    assert_eq!(tuned.config.self_gravity, Some(sph::SelfGravity { opening_angle: 0.3, ..default }));
+    let tuned =
+        spheres(1_000.0, "self_gravity = true", "self_gravity = { gravitational_constant = 1.0 }").unwrap();
+    assert_eq!(tuned.config.self_gravity.unwrap().gravitational_constant, 1.0);
+    let e = spheres(1_000.0, "self_gravity = false", "self_gravity = { opening_angle = 0.3 }").unwrap_err();
+    assert!(e.contains("run.self_gravity") && e.contains("false"), "{e}");
+    let e = spheres(1_000.0, "", "self_gravity = { theta = 0.3 }").unwrap_err();
+    assert!(e.contains("theta"), "{e}");
+}
