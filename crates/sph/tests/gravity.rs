@@ -519,6 +519,10 @@ fn timed<T>(f: impl FnOnce() -> T) -> (T, f64) {
 /// direct sums are done for a random subset of 2 000 particles (each against all 100k), and
 /// the full direct time is that time scaled by N/2000. Run with
 /// `cargo test --release -p sph --test gravity gravity_speed_report -- --ignored --nocapture`.
+///
+/// Measured on two shared, loaded cores (timings ±50% between runs), θ = 0.5, leaf size 16:
+/// 10k: rms 5.6e-4, 99% 1.8e-3, tree 0.22 s against 1.26 s direct (6×);
+/// 100k: rms 4.3e-4, 99% 1.5e-3, tree 4.1 s against ~81 s direct (20×).
 #[test]
 #[ignore = "a report, not a check: prints timings"]
 fn gravity_speed_report() {
@@ -557,4 +561,27 @@ fn gravity_speed_report() {
             );
         }
     }
+}
+
+/// Settings that cannot work are refused at set-up, naming the setting: a periodic box (its
+/// images would need Ewald summation), a negative opening angle, a non-positive G.
+#[test]
+fn unusable_gravity_settings_are_refused() {
+    let mut p = Particles::default();
+    lattice_sphere(&mut p, Vector3::zeros(), 1.0, 0.25, 1.0, 0.05, 0);
+    let with = |g: SelfGravity, domain: Domain| {
+        let config = RunConfig { self_gravity: Some(g), ..RunConfig::default() };
+        Simulation::new(p.clone(), vec![gas()], config, domain)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default()
+    };
+    let mut periodic = Domain::open();
+    periodic.periodic[0] = Some(sph::Periodic { lo: -2.0, hi: 2.0 });
+    assert!(with(SelfGravity::default(), periodic).contains("open domain"));
+    assert!(with(SelfGravity { opening_angle: -0.1, ..SelfGravity::default() }, Domain::open())
+        .contains("opening_angle"));
+    assert!(with(SelfGravity { gravitational_constant: 0.0, ..SelfGravity::default() }, Domain::open())
+        .contains("gravitational_constant"));
+    assert_eq!(with(SelfGravity::default(), Domain::open()), "");
 }
