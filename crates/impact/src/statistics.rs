@@ -484,23 +484,25 @@ pub struct MeasuredOutcome {
     pub class: OutcomeClass,
 }
 
-/// The measured outcome from the aggregates, for the target and projectile bodies (by
-/// index) with their initial masses.
+/// The measured outcome from the two largest aggregates of a [`WaterReport`], for the
+/// projectile body (by index) and the initial target and projectile masses.
+///
+/// The report's masses are compensated sums over particles, as are the initial masses of
+/// [`Analysis`], so a perfect merger gives M_lr/M_tot = 1 to rounding of the division, not
+/// a ratio off by the drift of two differently ordered plain sums.
 pub fn measured_outcome(
-    aggregates: &AggregateSet,
+    report: &WaterReport,
     projectile: usize,
     target_mass: f64,
     projectile_mass: f64,
 ) -> MeasuredOutcome {
-    let get = |k: usize| aggregates.aggregates.get(k).map(|a| &a.properties);
+    let second = report.second_largest.as_ref();
     let masses = OutcomeMasses {
         target: target_mass,
         projectile: projectile_mass,
-        largest: get(0).map_or(0.0, |a| a.mass),
-        second_largest: get(1).map_or(0.0, |a| a.mass),
-        projectile_in_second_largest: get(1)
-            .and_then(|a| a.body_mass.get(projectile).copied())
-            .unwrap_or(0.0),
+        largest: report.largest.as_ref().map_or(0.0, |a| a.mass),
+        second_largest: second.map_or(0.0, |a| a.mass),
+        projectile_in_second_largest: second.and_then(|a| a.origin.get(projectile)).map_or(0.0, |o| o.mass),
     };
     let total = target_mass + projectile_mass;
     MeasuredOutcome {
@@ -974,11 +976,14 @@ impl Analysis {
         let bodies = ic.bodies.len();
         let mut volume = vec![0.0; bodies];
         let mut by_material = vec![vec![0.0; ic.materials.len()]; bodies];
+        let mut body_sums = vec![CompensatedSum::default(); bodies];
         for a in 0..p.len() {
             let b = p.body[a] as usize;
+            body_sums[b].add(p.mass[a]);
             volume[b] += p.mass[a] / p.density[a];
             by_material[b][p.material[a] as usize] += p.mass[a];
         }
+        let body_masses: Vec<f64> = body_sums.iter().map(CompensatedSum::value).collect();
         let impact = ic.impact.as_ref().map(|i| (i.target, i.projectile));
         let collision = ic.impact.as_ref().map(|i| {
             let (t, pr) = (i.target, i.projectile);
@@ -989,8 +994,8 @@ impl Analysis {
                 .map(|(m, _)| m)
                 .unwrap_or(0);
             Collision {
-                target_mass: ic.bodies[t].mass,
-                projectile_mass: ic.bodies[pr].mass,
+                target_mass: body_masses[t],
+                projectile_mass: body_masses[pr],
                 target_radius: sphere_radius(volume[t]),
                 projectile_radius: sphere_radius(volume[pr]),
                 impact_speed: i.speed,
@@ -1007,7 +1012,7 @@ impl Analysis {
             initial_water_mass: water_mass(p, &water),
             water,
             body_names: ic.bodies.iter().map(|b| b.name.clone()).collect(),
-            body_masses: ic.bodies.iter().map(|b| b.mass).collect(),
+            body_masses,
             impact,
             collision,
             cut: MassCut::default(),
@@ -1032,21 +1037,25 @@ impl Analysis {
                 cut: self.cut,
             })
         };
+        let water = PerLinking { plain: water(&plain, &plain_agg), damage_aware: water(&aware, &aware_agg) };
         let outcome = self.impact.map(|(t, pr)| {
             let measure =
-                |a: &AggregateSet| measured_outcome(a, pr, self.body_masses[t], self.body_masses[pr]);
+                |w: &WaterReport| measured_outcome(w, pr, self.body_masses[t], self.body_masses[pr]);
             let prediction = self.collision.as_ref().map(leinhardt_stewart);
             OutcomeReport {
                 target: self.body_names[t].clone(),
                 projectile: self.body_names[pr].clone(),
-                measured: PerLinking { plain: measure(&plain_agg), damage_aware: measure(&aware_agg) },
+                measured: PerLinking {
+                    plain: measure(&water.plain),
+                    damage_aware: measure(&water.damage_aware),
+                },
                 collision: self.collision,
                 prediction_error: prediction.as_ref().and_then(|r| r.as_ref().err()).map(ToString::to_string),
                 prediction: prediction.and_then(Result::ok),
             }
         });
         Ok(ImpactStatistics {
-            water: PerLinking { plain: water(&plain, &plain_agg), damage_aware: water(&aware, &aware_agg) },
+            water,
             fragments: PerLinking {
                 plain: FragmentSummary::of(&plain),
                 damage_aware: FragmentSummary::of(&aware),
@@ -1273,10 +1282,10 @@ mod tests {
     fn measured_outcome_of_the_hand_built_state() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(11);
         let p = bins_state(&mut rng);
-        let (_, aggregates, _) = analyse(&p, &PeakEnergy::new(&p), 1.0);
+        let (_, _, report) = analyse(&p, &PeakEnergy::new(&p), 1.0);
         let body_mass = |b: u32| (0..p.len()).filter(|&a| p.body[a] == b).map(|a| p.mass[a]).sum::<f64>();
         let (mt, mp) = (body_mass(0), body_mass(1));
-        let o = measured_outcome(&aggregates, 1, mt, mp);
+        let o = measured_outcome(&report, 1, mt, mp);
         assert!(rel(o.masses.largest, p.mass[..12].iter().sum()) < 1e-15);
         assert!(rel(o.masses.projectile_in_second_largest, p.mass[12] + p.mass[13]) < 1e-15);
         assert!(rel(o.largest_fraction, o.masses.largest / (mt + mp)) < 1e-15);
@@ -1442,5 +1451,58 @@ mod tests {
         assert!(rel(p.q_r, 319.3610) < HAND);
         assert!(rel(p.largest_fraction, 0.07148711) < HAND);
         assert_eq!(p.regime, OutcomeClass::SuperCatastrophic);
+    }
+
+    /// The glue, on a scenario's initial state (the bodies a tenth of a spacing apart, not
+    /// yet touching): two plain fragments, the target and the projectile; at 300 m/s they
+    /// are far from bound (escape speed ~1e-3 m/s), so two aggregates; all the ice is the
+    /// projectile's, in an aggregate above the cut; the measured outcome of this
+    /// not-yet-collision is the target and a runner (hit-and-run) with M_lr/M_tot =
+    /// M_t/M_tot to rounding (both compensated sums over the same particles, 1e-15); the
+    /// prediction is in the strength regime (R_t = 0.5 m).
+    #[test]
+    fn analysis_of_an_initial_state() {
+        let text = r#"
+name = "glue"
+end_time = 1e-5
+[resolution]
+spacing = 0.1
+[[bodies]]
+name = "target"
+shape = { sphere = 0.5 }
+material = "basalt"
+[[bodies]]
+name = "projectile"
+shape = { sphere = 0.2 }
+material = "ice"
+[impact]
+target = "target"
+projectile = "projectile"
+speed = 300.0
+impact_parameter = 0.2
+"#;
+        let ic = crate::scenario::Scenario::from_toml_str(text, "glue").unwrap().build("glue").unwrap();
+        let analysis = Analysis::from_initial_conditions(&ic);
+        assert_eq!(analysis.impact, Some((0, 1)));
+        let stats = analysis.analyse(&ic.particles, &PeakEnergy::new(&ic.particles)).unwrap();
+        assert_eq!(stats.fragments.plain.count, 2);
+        assert_eq!(stats.aggregates.plain.count, 2);
+        let w = &stats.water.plain;
+        assert_eq!(w.bins.retained, w.bins.initial);
+        assert!(rel(w.bins.initial, ic.bodies[1].mass) < 1e-14);
+        let outcome = stats.outcome.unwrap();
+        let m = &outcome.measured.plain;
+        assert!(rel(m.largest_fraction, ic.bodies[0].mass / (ic.bodies[0].mass + ic.bodies[1].mass)) < 1e-15);
+        assert!(rel(m.masses.projectile_in_second_largest, ic.bodies[1].mass) < 1e-15);
+        assert_eq!(m.class, OutcomeClass::HitAndRun);
+        let prediction = outcome.prediction.unwrap();
+        assert_eq!(prediction.scaling, Scaling::StrengthBa99);
+        assert!(
+            rel(
+                prediction.impact_parameter,
+                0.2 / (outcome.collision.unwrap().target_radius
+                    + outcome.collision.unwrap().projectile_radius)
+            ) < 1e-15
+        );
     }
 }
