@@ -49,6 +49,14 @@ pub struct Uniform {
     pub body: u32,
 }
 
+impl Uniform {
+    /// Unstressed material 0 of body 0 at rest with u = 0 and h = 1.2 Δx (the cubic spline's
+    /// ratio, PHYSICS.md): the set-up of most single-body tests.
+    pub fn at_rest(dx: f64, density: f64) -> Self {
+        Self { dx, h_over_dx: 1.2, density, energy: 0.0, velocity: Vector3::zeros(), material: 0, body: 0 }
+    }
+}
+
 /// Appends one particle per point, with mass ρ Δx³ and h = (h/Δx) Δx.
 pub fn push_uniform(p: &mut Particles, points: &[Vector3<f64>], u: &Uniform) {
     for x in points {

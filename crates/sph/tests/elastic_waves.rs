@@ -35,7 +35,7 @@
 mod common;
 
 use nalgebra::{Matrix3, Vector3};
-use sph::lattice::{cubic_points, push_uniform, Uniform};
+use sph::lattice::{cubic_points, push_uniform};
 use sph::{Domain, Material, Particles, Periodic, Rheology, RunConfig, Simulation};
 use std::ops::ControlFlow;
 
@@ -132,19 +132,7 @@ fn measure_speed(material: Material, c: f64) -> (f64, f64) {
     let hi = Vector3::new(X_HI * DX, CROSS as f64 * DX, CROSS as f64 * DX);
     let points = cubic_points(lo, hi, DX, |_| true);
     let mut p = Particles::default();
-    push_uniform(
-        &mut p,
-        &points,
-        &Uniform {
-            dx: DX,
-            h_over_dx: 1.2,
-            density: rho0,
-            energy: 0.0,
-            velocity: Vector3::zeros(),
-            material: 0,
-            body: 0,
-        },
-    );
+    push_uniform(&mut p, &points, &sph::lattice::Uniform::at_rest(DX, rho0));
     let uniaxial = Matrix3::from_diagonal(&Vector3::new(-4.0 / 3.0, 2.0 / 3.0, 2.0 / 3.0));
     for a in 0..p.len() {
         let xi = p.pos[a].x / DX;

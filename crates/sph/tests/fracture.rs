@@ -56,19 +56,7 @@ fn cube_with_flawed_centre(flaws: &[f64]) -> (Simulation, usize) {
     let mut p = Particles::default();
     let dx = 0.01;
     let points = sph::lattice::cubic_points(Vector3::repeat(-0.05), Vector3::repeat(0.05), dx, |_| true);
-    sph::lattice::push_uniform(
-        &mut p,
-        &points,
-        &sph::lattice::Uniform {
-            dx,
-            h_over_dx: 1.2,
-            density: rho0,
-            energy: 0.0,
-            velocity: Vector3::zeros(),
-            material: 0,
-            body: 0,
-        },
-    );
+    sph::lattice::push_uniform(&mut p, &points, &sph::lattice::Uniform::at_rest(dx, rho0));
     let centre = (0..p.len()).min_by(|&a, &b| p.pos[a].norm().total_cmp(&p.pos[b].norm())).unwrap();
     let mut lists = vec![Vec::new(); p.len()];
     lists[centre] = flaws.to_vec();
@@ -208,15 +196,7 @@ fn thin_bar_pulled_at_its_ends() {
         dx,
         |_| true,
     );
-    let uniform = sph::lattice::Uniform {
-        dx,
-        h_over_dx: 1.2,
-        density: rho0,
-        energy: 0.0,
-        velocity: Vector3::zeros(),
-        material: 0,
-        body: 0,
-    };
+    let uniform = sph::lattice::Uniform::at_rest(dx, rho0);
     sph::lattice::push_uniform(&mut p, &points, &uniform);
     let strain_rate = 200.0;
     for a in 0..p.len() {

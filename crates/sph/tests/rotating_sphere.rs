@@ -26,7 +26,7 @@
 mod common;
 
 use nalgebra::Vector3;
-use sph::lattice::{push_uniform, sphere_points, Uniform};
+use sph::lattice::{push_uniform, sphere_points};
 use sph::rheology::von_mises;
 use sph::{Material, Particles, Rheology, RunConfig, Simulation};
 use std::ops::ControlFlow;
@@ -87,19 +87,7 @@ fn spin_one_turn(velocity_gradient_correction: bool) -> Turn {
     let omega = SPIN * c_l / radius;
     let points = sphere_points(Vector3::zeros(), radius, DX);
     let mut p = Particles::default();
-    push_uniform(
-        &mut p,
-        &points,
-        &Uniform {
-            dx: DX,
-            h_over_dx: 1.2,
-            density: rho0,
-            energy: 0.0,
-            velocity: Vector3::zeros(),
-            material: 0,
-            body: 0,
-        },
-    );
+    push_uniform(&mut p, &points, &sph::lattice::Uniform::at_rest(DX, rho0));
     for (x, v) in p.pos.iter().zip(p.vel.iter_mut()) {
         *v = Vector3::z() * omega;
         *v = v.cross(x);
