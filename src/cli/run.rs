@@ -17,6 +17,7 @@ use impact::statistics::{
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::{Deserialize, Serialize};
 use sph::{Diagnostics, RunEnd, Simulation};
+use std::collections::BTreeMap;
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -73,6 +74,10 @@ struct Summary {
     end_time: f64,
     time: f64,
     steps: u64,
+    /// How many steps each time-step criterion limited (PHYSICS.md "Time integration"): says
+    /// where a slow run spends its steps.
+    #[serde(default)]
+    steps_by_limit: BTreeMap<String, u64>,
     wall_seconds: f64,
     peak_rss_bytes: Option<u64>,
     diagnostics_start: Diagnostics,
@@ -144,6 +149,7 @@ fn fresh(scenario_path: &Path, out: &Path, end_time: Option<f64>) -> anyhow::Res
         end_time: end_time.unwrap_or(ic.end_time),
         time: sim.time(),
         steps: 0,
+        steps_by_limit: BTreeMap::new(),
         wall_seconds: 0.0,
         peak_rss_bytes: None,
         diagnostics_start: d,
@@ -207,6 +213,7 @@ fn continue_run(
     let result = drive(&mut sim, &ic.output_times, next_output, end, |event| match event {
         RunEvent::Step { progress: p, sim } => {
             peak.update(sim.particles());
+            *summary.steps_by_limit.entry(p.step.limit.name().to_owned()).or_default() += 1;
             let elapsed = last_steps.1.elapsed().as_secs_f64();
             if elapsed > 0.5 {
                 steps_per_second = (p.steps - last_steps.0) as f64 / elapsed;

@@ -425,9 +425,15 @@ impl Simulation {
                                 consider(rate(s[k], r.dstress[k], f), StepLimit::Stress);
                             }
                         }
-                        // D^(1/3) changes by at most 0.1 per step; the rate is zero at the cap.
+                        // D^(1/3) changes by at most 0.1 per step. The change is also clamped
+                        // at the cap n_act/n_flaws, so a particle within 0.1 of its cap
+                        // cannot exceed it in any dt and sets no limit.
                         if r.ddamage_cbrt > 0.0 {
-                            consider(MAX_DAMAGE_CBRT_CHANGE / r.ddamage_cbrt, StepLimit::Damage);
+                            let n_flaws = p.flaws.of(p.id[a]).len() as u32;
+                            let headroom = damage_cap(r.active_flaws, n_flaws) - p.damage_cbrt[a];
+                            if headroom > MAX_DAMAGE_CBRT_CHANGE {
+                                consider(MAX_DAMAGE_CBRT_CHANGE / r.ddamage_cbrt, StepLimit::Damage);
+                            }
                         }
                     }
                     (best, courant, r.neighbours as u64)
