@@ -7,6 +7,7 @@
 //! serves HTTP around it.
 
 pub mod bodies;
+pub mod equilibrium;
 pub mod fragments;
 pub mod materials;
 pub mod run;

@@ -11,6 +11,7 @@
 //! self_gravity = false              # default: on when a body is larger than 100 m (below)
 //! seed = 1                          # flaw RNG seed (default 1)
 //! water_materials = ["ice"]         # materials counted as water (default: every material named "ice")
+//! equilibrium = "relaxed"           # or "hydrostatic", "uncompressed"; default: relaxed when gravity is on
 //!
 //! [resolution]
 //! spacing = 0.30                    # lattice spacing Δx (m), the same in every body …
@@ -29,6 +30,7 @@
 //! position = [0.0, 0.0, 0.0]        # m (default 0)
 //! velocity = [0.0, 0.0, 0.0]        # m/s (default 0)
 //! energy = 0.0                      # J/kg (default 0)
+//! strengthless = false              # true: fluid rheology and no fracture (large bodies)
 //! lattice_phase = [0.5, 0.5, 0.5]   # lattice nodes at (i + phase) Δx from the centre
 //! # layers = [{ material = "basalt", mass_fraction = 0.7 }, { material = "ice", mass_fraction = 0.3 }]
 //! # single_particle = { mass = 2e-4 }   # one particle with h = its radius, no flaws
@@ -36,7 +38,9 @@
 //! [impact]                          # places `projectile` so that it first touches `target` at t = 0
 //! target = "target"
 //! projectile = "projectile"
-//! speed = 1000.0                    # m/s relative to the target
+//! speed = 1000.0                    # m/s relative to the target at first contact, or
+//! # speed = { escape_speeds = 1.0 }       # in units of v_esc = sqrt(2 G (M_t + M_p)/(R_t + R_p)), or
+//! # speed = { q_r_over_q_star_rd = 3.0 }  # where Q_R is this multiple of LS12's Q'*_RD
 //! direction = [-1.0, 0.0, 0.0]      # flight direction of the projectile
 //! impact_parameter = 3.0            # m between the centre lines …
 //! # angle_deg = 30.0                # … or the angle from the surface normal (spheres): b = (R_t + R_p) sin θ
@@ -53,17 +57,40 @@
 //! `[run.self_gravity]` gives its parameters, and off otherwise: below ~100 m the bodies'
 //! own gravity is negligible against their strength (PHYSICS.md, "Self-gravity"; the seed's
 //! 10 m bodies neglect it), above it gravity decides what stays bound.
+//!
+//! # Equilibrium
+//!
+//! With gravity on, lattice bodies start in equilibrium ([`crate::equilibrium`]): each
+//! particle's density is that of the body's hydrostatic profile at its radius, and its mass
+//! ρ Δx³; then (`"relaxed"`, the default) each body alone relaxes with damped velocities and
+//! damage off for three sound-crossing times, so that the particles, not only the
+//! continuum, are in balance, and starts the run at rest. `"hydrostatic"` stops after the
+//! profile; `"uncompressed"` keeps ρ0 everywhere (the body then settles and rings). Either of
+//! the first two without gravity is an error. Bodies above a few km are usually
+//! also made `strengthless`: at those sizes gravity, not strength, holds them together
+//! (PHYSICS.md "Self-gravity"; LS12's gravity regime), and the fluid limit avoids resolving
+//! fracture in bodies whose flaw population the scenario cannot know.
+//!
+//! # Speeds
+//!
+//! A speed in escape speeds or in units of LS12's threshold uses the bodies as built: their
+//! masses Σ m, radii of the spheres of their volumes, and for Q_R/Q'*_RD the same
+//! [`crate::statistics::leinhardt_stewart`] prediction that the run's summary reports.
 
 use crate::bodies::{
-    lattice_body, spacing_for_count, Lattice, LatticePhase, Layer, Shape, CENTRED_BETWEEN_NODES,
+    lattice_body, layer_scales, spacing_for_count, Lattice, LatticePhase, Layer, Shape, CENTRED_BETWEEN_NODES,
+};
+use crate::equilibrium::{
+    density_at_pressure, longitudinal_speed, relax, HydrostaticProfile, ProfileLayer, Relaxation,
 };
 use crate::materials::{load_with_weibull, MaterialLoadError};
-use nalgebra::Vector3;
+use crate::statistics::{leinhardt_stewart, Ba99Material, Collision};
+use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
 use sph::fracture::{seed_flaws, FlawTable};
-use sph::{Domain, Fracture, Material, ParticleInit, Particles, RunConfig};
+use sph::{Domain, Fracture, Material, ParticleInit, Particles, Rheology, RunConfig};
 use std::path::Path;
 use thiserror::Error;
 
@@ -87,6 +114,9 @@ pub struct Scenario {
     /// their own name; by default every material named `ice`.
     #[serde(default)]
     pub water_materials: Option<Vec<String>>,
+    /// How bodies start; `None` chooses by gravity (module docs, "Equilibrium").
+    #[serde(default)]
+    pub equilibrium: Option<Equilibrium>,
     pub resolution: Resolution,
     #[serde(default)]
     pub run: RunConfig,
@@ -97,6 +127,38 @@ pub struct Scenario {
 
 fn default_seed() -> u64 {
     1
+}
+
+/// The initial state of lattice bodies (module docs, "Equilibrium").
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Equilibrium {
+    /// The hydrostatic profile, then a damped relaxation of the particles (the default with
+    /// gravity).
+    Relaxed,
+    /// The hydrostatic profile of the body's own gravity alone.
+    Hydrostatic,
+    /// ρ0 everywhere.
+    Uncompressed,
+}
+
+/// The projectile's speed relative to the target at first contact.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ImpactSpeed {
+    /// m/s.
+    MetresPerSecond(f64),
+    Scaled(ScaledSpeed),
+}
+
+/// A speed relative to the bodies (module docs, "Speeds").
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum ScaledSpeed {
+    /// In units of the mutual escape speed sqrt(2 G (M_t + M_p)/(R_t + R_p)).
+    EscapeSpeeds(f64),
+    /// The speed at which Q_R is this multiple of LS12's Q'*_RD for the geometry.
+    QROverQStarRd(f64),
 }
 
 /// The body size (m) above which self-gravity is on unless the scenario says otherwise: the
@@ -142,6 +204,9 @@ pub struct BodySpec {
     pub velocity: Option<[f64; 3]>,
     #[serde(default)]
     pub energy: f64,
+    /// Fluid rheology and no fracture for every material of the body (module docs).
+    #[serde(default)]
+    pub strengthless: bool,
     #[serde(default)]
     pub lattice_phase: Option<LatticePhase>,
 }
@@ -167,7 +232,7 @@ pub struct SingleParticle {
 pub struct ImpactPlacement {
     pub target: String,
     pub projectile: String,
-    pub speed: f64,
+    pub speed: ImpactSpeed,
     #[serde(default = "minus_x")]
     pub direction: [f64; 3],
     #[serde(default)]
@@ -247,7 +312,7 @@ pub struct InitialConditions {
 pub struct ImpactSummary {
     pub target: usize,
     pub projectile: usize,
-    /// The projectile's speed relative to the target (m/s).
+    /// The projectile's speed relative to the target at first contact (m/s).
     pub speed: f64,
     /// The distance between the centre lines (m).
     pub impact_parameter: f64,
@@ -273,6 +338,22 @@ impl Scenario {
     }
 }
 
+/// A material of the run, by how the scenario named it.
+/// What a relaxation settled besides positions and densities, per point.
+struct Settled {
+    energy: Vec<f64>,
+    h: Vec<f64>,
+    stress: Vec<Matrix3<f64>>,
+}
+
+struct RunMaterial {
+    /// The built-in name or file the scenario gave.
+    name: String,
+    weibull: Option<String>,
+    strengthless: bool,
+    material: Material,
+}
+
 struct Builder<'a> {
     s: &'a Scenario,
     origin: &'a str,
@@ -281,8 +362,14 @@ struct Builder<'a> {
 /// One body's particles before they join the run, in the body's frame.
 struct BuiltBody {
     points: Vec<(Vector3<f64>, usize)>,
+    /// Each point's initial density: the layer's ρ0, or the hydrostatic profile's.
+    density: Vec<f64>,
+    /// After a relaxation, each point's settled state.
+    settled: Option<Settled>,
     /// Per layer: material index in the run, ρ0, h.
     layers: Vec<(u16, f64, f64)>,
+    /// Per layer: the scale factor of its outer surface (the last is 1).
+    scales: Vec<f64>,
     /// For a single-particle body, its radius.
     single_radius: Option<f64>,
 }
@@ -325,7 +412,7 @@ impl Builder<'_> {
         }
         let kernel = s.run.kernel;
         let spacing = self.spacing()?;
-        let mut materials: Vec<(String, Option<String>, Material)> = Vec::new();
+        let mut materials: Vec<RunMaterial> = Vec::new();
         let mut built = Vec::new();
         for (i, b) in s.bodies.iter().enumerate() {
             built.push(self.body(i, b, spacing, kernel.h_over_dx(), &mut materials)?);
@@ -333,6 +420,24 @@ impl Builder<'_> {
         let mut config = s.run.clone();
         let self_gravity = self.self_gravity(&built)?;
         config.self_gravity = self_gravity.then(|| s.run.self_gravity.unwrap_or_default());
+        let gravitational_constant = config.self_gravity.unwrap_or_default().gravitational_constant;
+        match (s.equilibrium, self_gravity) {
+            (Some(e @ (Equilibrium::Hydrostatic | Equilibrium::Relaxed)), false) => {
+                return Err(self.bad("equilibrium", format!("`{e:?}` needs self-gravity on").to_lowercase()))
+            }
+            (Some(e @ (Equilibrium::Hydrostatic | Equilibrium::Relaxed)), true) => {
+                self.equilibrate(&mut built, e, &materials, &config, spacing, gravitational_constant)?
+            }
+            (None, true) => self.equilibrate(
+                &mut built,
+                Equilibrium::Relaxed,
+                &materials,
+                &config,
+                spacing,
+                gravitational_constant,
+            )?,
+            (Some(Equilibrium::Uncompressed) | None, _) => {}
+        }
         let mut positions: Vec<Vector3<f64>> =
             s.bodies.iter().map(|b| Vector3::from(b.position.unwrap_or([0.0; 3]))).collect();
         let mut velocities: Vec<Vector3<f64>> =
@@ -342,7 +447,15 @@ impl Builder<'_> {
         let mut target = None;
         let mut impact = None;
         if let Some(imp) = &s.impact {
-            let placed = self.place(imp, &built, &positions, &velocities, spacing)?;
+            let placed = self.place(
+                imp,
+                &built,
+                &positions,
+                &velocities,
+                spacing,
+                &materials,
+                gravitational_constant,
+            )?;
             positions[placed.projectile] = placed.position;
             velocities[placed.projectile] = placed.velocity;
             start_time = placed.start_time;
@@ -351,7 +464,7 @@ impl Builder<'_> {
             impact = Some(ImpactSummary {
                 target: placed.target,
                 projectile: placed.projectile,
-                speed: imp.speed,
+                speed: placed.speed,
                 impact_parameter: placed.impact_parameter,
             });
         }
@@ -362,14 +475,20 @@ impl Builder<'_> {
         for (i, (b, body)) in s.bodies.iter().zip(&built).enumerate() {
             let first = particles.len();
             let mut flaws = 0;
-            for (layer_index, &(material, rho0, h)) in body.layers.iter().enumerate() {
-                let members: Vec<Vector3<f64>> =
-                    body.points.iter().filter(|(_, l)| *l == layer_index).map(|(x, _)| *x).collect();
-                let mass = match body.single_radius {
+            for (layer_index, &(material, _, h)) in body.layers.iter().enumerate() {
+                let members: Vec<(usize, Vector3<f64>, f64)> = body
+                    .points
+                    .iter()
+                    .zip(&body.density)
+                    .enumerate()
+                    .filter(|(_, ((_, l), _))| *l == layer_index)
+                    .map(|(k, ((x, _), &rho))| (k, *x, rho))
+                    .collect();
+                let mass = |rho: f64| match body.single_radius {
                     Some(_) => b.single_particle.map(|sp| sp.mass).unwrap_or(0.0),
-                    None => rho0 * spacing.powi(3),
+                    None => rho * spacing.powi(3),
                 };
-                let lists = match (&materials[material as usize].2.fracture, body.single_radius) {
+                let lists = match (&materials[material as usize].material.fracture, body.single_radius) {
                     (Fracture::GradyKipp(g), None) => {
                         let volume = members.len() as f64 * spacing.powi(3);
                         let mut rng = Pcg64::seed_from_u64(
@@ -382,17 +501,21 @@ impl Builder<'_> {
                 };
                 flaws += lists.iter().map(Vec::len).sum::<usize>();
                 flaw_lists.extend(lists);
-                for x in members {
+                for (k, x, rho) in members {
+                    let settled = body.settled.as_ref();
                     particles.push(ParticleInit {
                         pos: x + positions[i],
                         vel: velocities[i],
-                        mass,
-                        density: rho0,
-                        energy: b.energy,
-                        h,
+                        mass: mass(rho),
+                        density: rho,
+                        energy: settled.map_or(b.energy, |s| s.energy[k]),
+                        h: settled.map_or(h, |s| s.h[k]),
                         material,
                         body: i as u32,
                     });
+                    if let Some(s) = settled {
+                        *particles.stress.last_mut().expect("just pushed") = s.stress[k];
+                    }
                 }
             }
             let range = first..particles.len();
@@ -403,7 +526,7 @@ impl Builder<'_> {
                 materials: body
                     .layers
                     .iter()
-                    .map(|&(m, _, _)| materials[m as usize].2.name.clone())
+                    .map(|&(m, _, _)| materials[m as usize].material.name.clone())
                     .collect(),
                 flaws,
             });
@@ -418,7 +541,7 @@ impl Builder<'_> {
         Ok(InitialConditions {
             name: s.name.clone(),
             particles,
-            materials: materials.into_iter().map(|(_, _, m)| m).collect(),
+            materials: materials.into_iter().map(|m| m.material).collect(),
             config,
             domain: Domain::open(),
             start_time,
@@ -437,21 +560,18 @@ impl Builder<'_> {
 
     /// The run's material indices named by `water_materials` (by the scenario's name for
     /// them or their own), or every material named `ice` by default.
-    fn water_materials(
-        &self,
-        materials: &[(String, Option<String>, Material)],
-    ) -> Result<Vec<u16>, ScenarioError> {
+    fn water_materials(&self, materials: &[RunMaterial]) -> Result<Vec<u16>, ScenarioError> {
         let Some(names) = &self.s.water_materials else {
             return Ok((0..materials.len() as u16)
-                .filter(|&i| materials[i as usize].2.name == "ice")
+                .filter(|&i| materials[i as usize].material.name == "ice")
                 .collect());
         };
         let mut out = Vec::new();
         for (k, name) in names.iter().enumerate() {
             let matching: Vec<u16> = (0..materials.len() as u16)
                 .filter(|&i| {
-                    let (key, _, m) = &materials[i as usize];
-                    key == name || &m.name == name
+                    let m = &materials[i as usize];
+                    &m.name == name || &m.material.name == name
                 })
                 .collect();
             if matching.is_empty() {
@@ -546,18 +666,24 @@ impl Builder<'_> {
         field: String,
         name: &str,
         weibull: Option<&str>,
-        materials: &mut Vec<(String, Option<String>, Material)>,
+        strengthless: bool,
+        materials: &mut Vec<RunMaterial>,
     ) -> Result<u16, ScenarioError> {
-        let key = (name.to_string(), weibull.map(str::to_string));
-        if let Some(i) = materials.iter().position(|(n, w, _)| (n, w) == (&key.0, &key.1)) {
+        let weibull = weibull.map(str::to_string);
+        if let Some(i) = materials
+            .iter()
+            .position(|m| m.name == name && m.weibull == weibull && m.strengthless == strengthless)
+        {
             return Ok(i as u16);
         }
-        let m = load_with_weibull(name, weibull).map_err(|error| ScenarioError::Material {
-            origin: self.origin.to_string(),
-            field,
-            error: Box::new(error),
+        let mut material = load_with_weibull(name, weibull.as_deref()).map_err(|error| {
+            ScenarioError::Material { origin: self.origin.to_string(), field, error: Box::new(error) }
         })?;
-        materials.push((key.0, key.1, m));
+        if strengthless {
+            material.rheology = Rheology::Fluid;
+            material.fracture = Fracture::None;
+        }
+        materials.push(RunMaterial { name: name.to_string(), weibull, strengthless, material });
         Ok((materials.len() - 1) as u16)
     }
 
@@ -567,7 +693,7 @@ impl Builder<'_> {
         b: &BodySpec,
         spacing: f64,
         h_over_dx: f64,
-        materials: &mut Vec<(String, Option<String>, Material)>,
+        materials: &mut Vec<RunMaterial>,
     ) -> Result<BuiltBody, ScenarioError> {
         let at = |k: &str| format!("bodies[{i}].{k}");
         if !b.energy.is_finite() || b.energy < 0.0 {
@@ -595,15 +721,18 @@ impl Builder<'_> {
                     format!("must be positive and finite (got {})", sp.mass),
                 ));
             }
-            let m = self.material(at("material"), name, b.weibull.as_deref(), materials)?;
+            let m = self.material(at("material"), name, b.weibull.as_deref(), b.strengthless, materials)?;
             let rho0 = materials[m as usize]
-                .2
+                .material
                 .eos
                 .reference_density()
                 .ok_or_else(|| self.bad(at("material"), "needs a solid with ρ0"))?;
             let radius = (3.0 * sp.mass / (4.0 * std::f64::consts::PI * rho0)).cbrt();
             return Ok(BuiltBody {
                 points: vec![(Vector3::zeros(), 0)],
+                density: vec![rho0],
+                settled: None,
+                scales: vec![1.0],
                 layers: vec![(m, rho0, radius)],
                 single_radius: Some(radius),
             });
@@ -645,9 +774,10 @@ impl Builder<'_> {
                 ));
             }
             total += l.mass_fraction;
-            let m = self.material(field.clone(), &l.material, l.weibull.as_deref(), materials)?;
+            let m =
+                self.material(field.clone(), &l.material, l.weibull.as_deref(), b.strengthless, materials)?;
             let rho0 = materials[m as usize]
-                .2
+                .material
                 .eos
                 .reference_density()
                 .ok_or_else(|| self.bad(field, "a lattice body needs a material with ρ0"))?;
@@ -663,12 +793,198 @@ impl Builder<'_> {
             return Err(self.bad(at("shape"), format!("holds no lattice node at spacing {spacing} m")));
         }
         Ok(BuiltBody {
+            density: points.iter().map(|p| layers[p.layer].density).collect(),
+            settled: None,
             points: points.into_iter().map(|p| (p.pos, p.layer)).collect(),
+            scales: layer_scales(&layers),
             layers: run_layers,
             single_radius: None,
         })
     }
 
+    /// Puts a lattice body into hydrostatic equilibrium (module docs, "Equilibrium"): the
+    /// profile of the sphere of equal volume along the normalised radius |x/a|.
+    fn hydrostatic(
+        &self,
+        i: usize,
+        body: &mut BuiltBody,
+        materials: &[RunMaterial],
+        gravitational_constant: f64,
+    ) -> Result<(), ScenarioError> {
+        let b = &self.s.bodies[i];
+        let Some(shape) = b.shape.filter(|_| body.single_radius.is_none()) else {
+            return Ok(());
+        };
+        let axes = shape.semi_axes();
+        let radius = (axes[0] * axes[1] * axes[2]).cbrt();
+        let layers: Vec<ProfileLayer> = body
+            .layers
+            .iter()
+            .zip(&body.scales)
+            .map(|(&(m, _, _), &scale)| ProfileLayer {
+                outer_radius: scale * radius,
+                eos: &materials[m as usize].material.eos,
+                energy: b.energy,
+            })
+            .collect();
+        let profile = HydrostaticProfile::solve(&layers, gravitational_constant)
+            .map_err(|e| self.bad(format!("bodies[{i}]"), format!("no hydrostatic equilibrium: {e}")))?;
+        for ((x, layer), rho) in body.points.iter().zip(body.density.iter_mut()) {
+            let s = (0..3).map(|k| (x[k] / axes[k]).powi(2)).sum::<f64>().sqrt();
+            let pressure = profile.pressure_at(s * radius);
+            *rho = density_at_pressure(layers[*layer].eos, pressure, b.energy).ok_or_else(|| {
+                self.bad(
+                    format!("bodies[{i}]"),
+                    format!("the EOS of layer {layer} gives no density at the hydrostatic {pressure:.4e} Pa"),
+                )
+            })?;
+        }
+        Ok(())
+    }
+
+    /// Puts every lattice body into equilibrium `e` (module docs, "Equilibrium").
+    fn equilibrate(
+        &self,
+        built: &mut [BuiltBody],
+        e: Equilibrium,
+        materials: &[RunMaterial],
+        config: &RunConfig,
+        spacing: f64,
+        gravitational_constant: f64,
+    ) -> Result<(), ScenarioError> {
+        for (i, body) in built.iter_mut().enumerate() {
+            self.hydrostatic(i, body, materials, gravitational_constant)?;
+            if e == Equilibrium::Relaxed {
+                self.relax(i, body, materials, config, spacing)?;
+            }
+        }
+        Ok(())
+    }
+
+    /// Relaxes a lattice body alone (module docs, "Equilibrium"), from its current points
+    /// and densities, and keeps what it settled to.
+    fn relax(
+        &self,
+        i: usize,
+        body: &mut BuiltBody,
+        materials: &[RunMaterial],
+        config: &RunConfig,
+        spacing: f64,
+    ) -> Result<(), ScenarioError> {
+        let b = &self.s.bodies[i];
+        let Some(shape) = b.shape.filter(|_| body.single_radius.is_none()) else {
+            return Ok(());
+        };
+        let mut p = Particles::default();
+        for ((x, l), &rho) in body.points.iter().zip(&body.density) {
+            let (material, _, h) = body.layers[*l];
+            p.push(ParticleInit {
+                pos: *x,
+                vel: Vector3::zeros(),
+                mass: rho * spacing.powi(3),
+                density: rho,
+                energy: b.energy,
+                h,
+                material,
+                body: 0,
+            });
+        }
+        let run_materials: Vec<Material> = materials.iter().map(|m| m.material.clone()).collect();
+        let own: Vec<&Material> = body.layers.iter().map(|&(m, _, _)| &run_materials[m as usize]).collect();
+        let speed = longitudinal_speed(&own).ok_or_else(|| {
+            self.bad(format!("bodies[{i}]"), "relaxation needs solids with ρ0 and a bulk modulus")
+        })?;
+        let radius = shape.semi_axes().into_iter().fold(0.0, f64::max);
+        let relaxed =
+            relax(p, &run_materials, config, 2.0 * radius / speed, Relaxation::default()).map_err(|e| {
+                self.bad(format!("bodies[{i}]"), format!("the equilibrium relaxation failed: {e}"))
+            })?;
+        for (k, point) in body.points.iter_mut().enumerate() {
+            point.0 = relaxed.pos[k];
+        }
+        body.density = relaxed.density;
+        body.settled = Some(Settled { energy: relaxed.energy, h: relaxed.h, stress: relaxed.stress });
+        Ok(())
+    }
+
+    /// The impact speed in m/s (module docs, "Speeds"), for target `t`, projectile `p` and
+    /// impact parameter `b` (m).
+    #[allow(clippy::too_many_arguments)]
+    fn speed(
+        &self,
+        imp: &ImpactPlacement,
+        built: &[BuiltBody],
+        (t, p): (usize, usize),
+        b: f64,
+        spacing: f64,
+        materials: &[RunMaterial],
+        gravitational_constant: f64,
+    ) -> Result<f64, ScenarioError> {
+        let scaled = match imp.speed {
+            ImpactSpeed::MetresPerSecond(v) if v.is_finite() && v > 0.0 => return Ok(v),
+            ImpactSpeed::MetresPerSecond(v) => {
+                return Err(self.bad("impact.speed", format!("must be positive and finite (got {v})")))
+            }
+            ImpactSpeed::Scaled(scaled) => scaled,
+        };
+        let factor = match scaled {
+            ScaledSpeed::EscapeSpeeds(f) | ScaledSpeed::QROverQStarRd(f) => f,
+        };
+        if !(factor.is_finite() && factor > 0.0) {
+            return Err(
+                self.bad("impact.speed", format!("the factor must be positive and finite (got {factor})"))
+            );
+        }
+        let dv = spacing.powi(3);
+        let body = |i: usize| -> (f64, f64) {
+            let bb = &built[i];
+            match (bb.single_radius, self.s.bodies[i].single_particle) {
+                (Some(r), Some(sp)) => (sp.mass, r),
+                _ => {
+                    let mass = bb.density.iter().sum::<f64>() * dv;
+                    (mass, (3.0 * bb.points.len() as f64 * dv / (4.0 * std::f64::consts::PI)).cbrt())
+                }
+            }
+        };
+        let ((mt, rt), (mp, rp)) = (body(t), body(p));
+        match scaled {
+            ScaledSpeed::EscapeSpeeds(f) => {
+                Ok(f * (2.0 * gravitational_constant * (mt + mp) / (rt + rp)).sqrt())
+            }
+            ScaledSpeed::QROverQStarRd(f) => {
+                // The target's most massive layer names its BA99 material.
+                let target = &built[t];
+                let mut layer_mass = vec![0.0; target.layers.len()];
+                for ((_, l), rho) in target.points.iter().zip(&target.density) {
+                    layer_mass[*l] += rho;
+                }
+                let main = (0..layer_mass.len())
+                    .max_by(|&x, &y| layer_mass[x].total_cmp(&layer_mass[y]))
+                    .map(|l| &materials[target.layers[l].0 as usize].material);
+                let mut collision = Collision {
+                    target_mass: mt,
+                    projectile_mass: mp,
+                    target_radius: rt,
+                    projectile_radius: rp,
+                    impact_speed: (2.0 * gravitational_constant * (mt + mp) / (rt + rp)).sqrt(),
+                    impact_parameter: b,
+                    target_density: mt / (4.0 / 3.0 * std::f64::consts::PI * rt.powi(3)),
+                    target_material: main.and_then(|m| Ba99Material::for_material_name(&m.name)),
+                };
+                // BA99's threshold depends on the speed (the fit nearest to it), so iterate;
+                // LS12's gravity regime does not, and the first round is final.
+                for _ in 0..8 {
+                    let ls = leinhardt_stewart(&collision)
+                        .map_err(|e| self.bad("impact.speed", format!("no LS12 threshold: {e}")))?;
+                    let mu = mt * mp / (mt + mp);
+                    collision.impact_speed = (2.0 * (mt + mp) * f * ls.q_star_rd_oblique / mu).sqrt();
+                }
+                Ok(collision.impact_speed)
+            }
+        }
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn place(
         &self,
         imp: &ImpactPlacement,
@@ -676,6 +992,8 @@ impl Builder<'_> {
         positions: &[Vector3<f64>],
         velocities: &[Vector3<f64>],
         spacing: f64,
+        materials: &[RunMaterial],
+        gravitational_constant: f64,
     ) -> Result<Placement, ScenarioError> {
         let find = |name: &str, field: &str| {
             self.s
@@ -695,9 +1013,6 @@ impl Builder<'_> {
                 format!("bodies[{p}].position"),
                 "the projectile is placed by [impact]; leave out its position and velocity",
             ));
-        }
-        if !(imp.speed.is_finite() && imp.speed > 0.0) {
-            return Err(self.bad("impact.speed", format!("must be positive and finite (got {})", imp.speed)));
         }
         let d = Vector3::from(imp.direction);
         if !(d.iter().all(|x| x.is_finite()) && d.norm() > 0.0) {
@@ -741,6 +1056,7 @@ impl Builder<'_> {
             }
             (None, None) => return Err(self.bad("impact", "needs `impact_parameter` (m) or `angle_deg`")),
         };
+        let speed = self.speed(imp, built, (t, p), b, spacing, materials, gravitational_constant)?;
         let world = |i: usize, pos: Vector3<f64>| -> Vec<(Vector3<f64>, f64)> {
             built[i].points.iter().map(|(x, l)| (x + pos, built[i].layers[*l].2)).collect()
         };
@@ -751,7 +1067,7 @@ impl Builder<'_> {
         let far = extent(t) + extent(p) + 4.0 * spacing;
         let start = positions[t] + o * b - d * far;
         let projectile = world(p, start);
-        let v_rel = d * imp.speed;
+        let v_rel = d * speed;
         // First interaction: the smallest t ≥ 0 with |x_pq + v t| = h_p + h_q over all pairs.
         let mut first: Option<(f64, Vector3<f64>, Vector3<f64>)> = None;
         for (xp, hp) in &projectile {
@@ -775,13 +1091,14 @@ impl Builder<'_> {
             );
         };
         // Start a tenth of a lattice spacing before first interaction.
-        let gap_time = 0.1 * spacing / imp.speed;
+        let gap_time = 0.1 * spacing / speed;
         let shift = v_rel * (t_hit - gap_time);
         let contact_point = 0.5 * ((xp + v_rel * t_hit) + xq);
         Ok(Placement {
             target: t,
             projectile: p,
             impact_parameter: b,
+            speed,
             position: start + shift,
             velocity: velocities[t] + v_rel,
             start_time: -gap_time,
@@ -794,6 +1111,7 @@ struct Placement {
     target: usize,
     projectile: usize,
     impact_parameter: f64,
+    speed: f64,
     position: Vector3<f64>,
     velocity: Vector3<f64>,
     start_time: f64,

@@ -215,9 +215,15 @@ fn self_gravity_is_on_for_bodies_above_100_m_unless_the_scenario_says_otherwise(
     assert_eq!(spheres(10.0, "self_gravity = true", "").unwrap().config.self_gravity, Some(default));
     let tuned = spheres(10.0, "", "self_gravity = { opening_angle = 0.3 }").unwrap();
     assert_eq!(tuned.config.self_gravity, Some(sph::SelfGravity { opening_angle: 0.3, ..default }));
-    let tuned =
-        spheres(1_000.0, "self_gravity = true", "self_gravity = { gravitational_constant = 1.0 }").unwrap();
+    // With G = 1 a 1 km basalt body cannot hold itself up (P_c ~ 5e15 Pa): it must start
+    // uncompressed, and the hydrostatic start says why it cannot.
+    let strong_g = "self_gravity = { gravitational_constant = 1.0 }";
+    let tuned = spheres(1_000.0, "self_gravity = true\nequilibrium = \"uncompressed\"", strong_g).unwrap();
     assert_eq!(tuned.config.self_gravity.unwrap().gravitational_constant, 1.0);
+    let e = spheres(1_000.0, "self_gravity = true", strong_g).unwrap_err();
+    assert!(e.contains("bodies[0]") && e.contains("hydrostatic"), "{e}");
+    let e = spheres(10.0, "equilibrium = \"hydrostatic\"", "").unwrap_err();
+    assert!(e.contains("equilibrium") && e.contains("self-gravity"), "{e}");
     let e = spheres(1_000.0, "self_gravity = false", "self_gravity = { opening_angle = 0.3 }").unwrap_err();
     assert!(e.contains("run.self_gravity") && e.contains("false"), "{e}");
     let e = spheres(1_000.0, "", "self_gravity = { theta = 0.3 }").unwrap_err();
