@@ -7,7 +7,9 @@
 //! serves HTTP around it.
 
 pub mod bodies;
+pub mod encounter;
 pub mod fragments;
+pub mod geometry;
 pub mod materials;
 pub mod run;
 pub mod scenario;
