@@ -814,7 +814,7 @@ fn composition(e: &mut Errors, rel: &str, body: &RawBody) -> Option<(f64, Option
             let layers: Vec<LayerSpec> = layers.into_iter().collect::<Option<_>>()?;
             let sum: f64 = layers.iter().map(|l| l.mass_fraction).sum();
             if (sum - 1.0).abs() > LAYER_SUM_TOLERANCE {
-                e.push(&path, format!("the mass fractions sum to {sum}, not 1"));
+                e.push(&path, format!("the mass fractions sum to {sum:.6}, not 1"));
                 return None;
             }
             let water = layers.iter().filter(|l| l.material == WATER_MATERIAL).map(|l| l.mass_fraction).sum();
