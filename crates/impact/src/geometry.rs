@@ -447,7 +447,10 @@ impl ImpactGeometry {
         // Physical contact: same energy and angle, at the physical radii.
         let reach = 2.0 * physical_sum - conic.alpha * physical_sum * physical_sum;
         if reach <= 0.0 {
-            return Err(GeometryError::PhysicalNeverApart { radius_sum: physical_sum, reach: 2.0 / conic.alpha });
+            return Err(GeometryError::PhysicalNeverApart {
+                radius_sum: physical_sum,
+                reach: 2.0 / conic.alpha,
+            });
         }
         let physical_speed = (mu * (2.0 / physical_sum - conic.alpha)).sqrt();
         geometry.physical = contact_geometry(physical_sum, physical_speed);
@@ -541,4 +544,49 @@ fn sph_rotation(contact_velocity: &Vector3<f64>, h_vec: &Vector3<f64>, sin_theta
     };
     let z = x.cross(&y);
     Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The series and the closed forms meet at |z| = 1: they agree there to a few ulps
+    /// (the closed form of S loses about 3 bits to the difference √z − sin √z at z = 1).
+    #[test]
+    fn stumpff_series_meets_closed_form() {
+        for z in [1.0_f64, -1.0] {
+            let below = z * (1.0 - 1e-15);
+            let s = z.abs().sqrt();
+            let (c_closed, s_closed) = if z > 0.0 {
+                ((1.0 - s.cos()) / z, (s - s.sin()) / (z * s))
+            } else {
+                ((s.cosh() - 1.0) / -z, (s.sinh() - s) / (-z * s))
+            };
+            assert!((stumpff_c(below) - c_closed).abs() < 1e-14, "C({z})");
+            assert!((stumpff_s(below) - s_closed).abs() < 1e-14, "S({z})");
+            assert!((stumpff_c(z) - c_closed).abs() < 1e-15, "C({z}) closed");
+        }
+        assert_eq!((stumpff_c(0.0), stumpff_s(0.0)), (0.5, 1.0 / 6.0));
+    }
+
+    /// For each kind of conic, a state's anomaly gives back its radius through r(χ), and the
+    /// anomaly's sign is the sign of r·v.
+    #[test]
+    fn anomaly_round_trips_the_radius() {
+        let mu: f64 = 4.0;
+        let r: Vector3<f64> = Vector3::new(3.0, 0.5, 0.0);
+        let escape = (2.0 * mu / r.norm()).sqrt();
+        for (v, kind) in [
+            (Vector3::new(-0.5, 0.6, 0.0), "ellipse"),
+            (Vector3::new(-1.0, 1.2, 0.3), "hyperbola"),
+            (Vector3::new(-0.6, 0.8, 0.0) * escape, "parabola"),
+            (Vector3::new(0.5, 0.6, 0.0), "ellipse, outbound"),
+        ] {
+            let conic = Conic::from_state(&r, &v, mu);
+            let sigma = r.dot(&v) / mu.sqrt();
+            let chi = conic.anomaly(r.norm(), sigma);
+            assert!((conic.radius(chi) - r.norm()).abs() < 1e-13 * r.norm(), "{kind}");
+            assert_eq!(chi.signum(), sigma.signum(), "{kind}");
+        }
+    }
 }

@@ -55,7 +55,11 @@ fn geometry(r0: [f64; 3], v0: [f64; 3]) -> ImpactGeometry {
 }
 
 fn close(a: f64, b: f64, tol: f64, what: &str) {
-    assert!((a - b).abs() <= tol * b.abs().max(1e-300), "{what}: {a} against {b} (rel {:.2e})", (a - b).abs() / b.abs());
+    assert!(
+        (a - b).abs() <= tol * b.abs().max(1e-300),
+        "{what}: {a} against {b} (rel {:.2e})",
+        (a - b).abs() / b.abs()
+    );
 }
 
 fn close_v(a: &Vector3<f64>, b: &Vector3<f64>, tol: f64, what: &str) {
@@ -135,7 +139,12 @@ fn head_on() {
     let s = g.start_state(5.0).unwrap();
     close_v(&s.relative.position, &Vector3::new(5.0, 0.0, 0.0), 1e-14, "start position");
     close_v(&s.relative.velocity, &Vector3::new(-9.8_f64.sqrt(), 0.0, 0.0), 1e-14, "start velocity");
-    close(s.time_before_contact, hyperbolic_tau(5.0, alpha, 1.0) - hyperbolic_tau(1.0, alpha, 1.0), 1e-12, "start time");
+    close(
+        s.time_before_contact,
+        hyperbolic_tau(5.0, alpha, 1.0) - hyperbolic_tau(1.0, alpha, 1.0),
+        1e-12,
+        "start time",
+    );
     close_v(&s.positions[0], &Vector3::new(-1.25, 0.0, 0.0), 1e-14, "target");
     close_v(&s.positions[1], &Vector3::new(3.75, 0.0, 0.0), 1e-14, "projectile");
 }
@@ -183,7 +192,12 @@ fn grazing() {
     close(g.recorded.impact_angle_deg.unwrap(), 0.99_f64.asin().to_degrees(), 1e-12, "θ");
     close(g.recorded.impact_speed.unwrap(), 4.0 / 0.99, 1e-14, "v_imp");
     let (alpha, e) = alpha_e(r0, v0);
-    close(dt_contact(&g), hyperbolic_tau(5.0, alpha, e) - hyperbolic_tau(1.0, alpha, e), 1e-12, "contact time");
+    close(
+        dt_contact(&g),
+        hyperbolic_tau(5.0, alpha, e) - hyperbolic_tau(1.0, alpha, e),
+        1e-12,
+        "contact time",
+    );
 
     let touching = geometry([1.0 - 1e-9, 0.0, 0.0], [0.0, 3.0, 0.0]);
     assert!(touching.contact);
@@ -264,7 +278,12 @@ fn bound_orbit() {
     let apo = g.max_start_separation().unwrap();
     assert!(matches!(g.start_state(apo * 1.001), Err(GeometryError::BeyondApocentre { .. })));
     let s = g.start_state(apo * 0.999).unwrap();
-    close(s.time_before_contact, elliptic_tau(apo * 0.999, alpha, e) - elliptic_tau(1.0, alpha, e), 1e-9, "start time");
+    close(
+        s.time_before_contact,
+        elliptic_tau(apo * 0.999, alpha, e) - elliptic_tau(1.0, alpha, e),
+        1e-9,
+        "start time",
+    );
     let s = g.start_state(apo).unwrap();
     close(s.relative.position.norm(), apo, 1e-12, "at the apocentre");
 
@@ -479,7 +498,9 @@ fn geometry_of_a_parsed_record() {
     // Serialisable, with both parts.
     let json = serde_json::to_value(&ga).unwrap();
     for part in ["recorded", "physical"] {
-        for key in ["impact_speed", "impact_angle_deg", "b_over_rsum", "v_imp_over_v_esc", "contact_time", "contact"] {
+        for key in
+            ["impact_speed", "impact_angle_deg", "b_over_rsum", "v_imp_over_v_esc", "contact_time", "contact"]
+        {
             assert!(json[part].get(key).is_some(), "{part}.{key}");
         }
     }

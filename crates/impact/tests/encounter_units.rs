@@ -40,7 +40,7 @@ fn g_in_rebound_unit_systems() {
 #[test]
 fn unit_values_against_their_definitions() {
     // IAU 2015 B2: 1 pc = 648000/π au = 3.0856775814913673e16 m.
-    assert!(rel(LengthUnit::Pc.si(), 3.085_677_581_491_367_3e16) < 1e-15);
+    assert!(rel(LengthUnit::Pc.si(), 3.085_677_581_491_367e16) < 1e-15);
     // The Earth's mass from GM⊕ = 398600.435436 km³/s² and G_SI: 5.97237e24 kg, 2.8e-5 above
     // the IAU 2015 nominal 5.9722e24 kg, which divides by CODATA 2018's G (3.3e-5 larger).
     assert!(rel(MassUnit::Mearth.si(), 5.9722e24) < 4e-5);
@@ -121,13 +121,13 @@ fn si_and_astronomical_units_agree() {
     let astro = one(record(
         json!({"length": "au", "time": "yr", "mass": "msun"}),
         None,
-        [(3e-6, 4e-5, [1.0, 0.0, 0.0], [0.0, 6.28, 0.0]), (1e-7, 2e-5, [1.0001, 0.0, 0.0], [0.0, 6.2, 0.0])],
+        [(3e-6, 4e-5, [1.0, 0.0, 0.0], [0.0, 6.3, 0.0]), (1e-7, 2e-5, [1.0001, 0.0, 0.0], [0.0, 6.2, 0.0])],
     ))
     .unwrap();
     let si = one(json!({
         "record_type": "collision", "t_SI": 12.5 * yr,
         "bodies": [
-            {"name": "b0", "m_SI": 3e-6 * msun, "r_SI": 4e-5 * au, "x_SI": [au, 0.0, 0.0], "v_SI": [0.0, 6.28 * au / yr, 0.0]},
+            {"name": "b0", "m_SI": 3e-6 * msun, "r_SI": 4e-5 * au, "x_SI": [au, 0.0, 0.0], "v_SI": [0.0, 6.3 * au / yr, 0.0]},
             {"name": "b1", "m_SI": 1e-7 * msun, "r_SI": 2e-5 * au, "x_SI": [1.0001 * au, 0.0, 0.0], "v_SI": [0.0, 6.2 * au / yr, 0.0]}
         ]
     }))
@@ -144,12 +144,16 @@ fn si_and_astronomical_units_agree() {
 
 #[test]
 fn mismatched_g_is_rejected_and_close_g_accepted() {
-    let bodies = [(3e-6, 4e-5, [1.0, 0.0, 0.0], [0.0, 6.28, 0.0]), (1e-7, 2e-5, [1.0001, 0.0, 0.0], [0.0, 6.2, 0.0])];
+    let bodies =
+        [(3e-6, 4e-5, [1.0, 0.0, 0.0], [0.0, 6.3, 0.0]), (1e-7, 2e-5, [1.0001, 0.0, 0.0], [0.0, 6.2, 0.0])];
     let yr = json!({"length": "au", "time": "yr", "mass": "msun"});
     // G = 1 with au/yr/M☉ (the yr2pi value, a factor 4π² off).
     let errors = one(record(yr.clone(), Some(1.0), bodies)).unwrap_err();
     assert_eq!(errors.len(), 1, "{errors:?}");
-    assert!(errors[0].starts_with("records[0].G: G = 1 disagrees with the units (au, yr, msun)"), "{errors:?}");
+    assert!(
+        errors[0].starts_with("records[0].G: G = 1 disagrees with the units (au, yr, msun)"),
+        "{errors:?}"
+    );
     // 4π² (the Gaussian year's value) is 3.8e-5 off: accepted, and used.
     let four_pi2 = 4.0 * std::f64::consts::PI.powi(2);
     let spec = one(record(yr.clone(), Some(four_pi2), bodies)).unwrap();

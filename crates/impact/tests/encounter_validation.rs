@@ -14,7 +14,7 @@ fn base() -> Value {
         "t": 100.0,
         "units": {"length": "au", "time": "yr", "mass": "msun"},
         "bodies": [
-            {"name": "a", "m": 3e-6, "r": 4e-5, "x": [1.0, 0.0, 0.0], "v": [0.0, 6.28, 0.0]},
+            {"name": "a", "m": 3e-6, "r": 4e-5, "x": [1.0, 0.0, 0.0], "v": [0.0, 6.3, 0.0]},
             {"name": "b", "m": 1e-7, "r": 2e-5, "x": [1.00005, 0.00001, 0.0], "v": [0.0, 6.2, 0.01]}
         ]
     })
@@ -51,9 +51,17 @@ fn the_base_record_is_valid() {
 
 #[test]
 fn record_level_rules() {
-    one_error(|v| remove(v, "", "record_type"), "records[0].record_type", "missing: `collision` or `encounter`");
+    one_error(
+        |v| remove(v, "", "record_type"),
+        "records[0].record_type",
+        "missing: `collision` or `encounter`",
+    );
     one_error(|v| v["record_type"] = json!("crash"), "records[0].record_type", "unknown record type `crash`");
-    one_error(|v| v["record_type"] = json!(3), "records[0].record_type", "expected a string, found a number (3)");
+    one_error(
+        |v| v["record_type"] = json!(3),
+        "records[0].record_type",
+        "expected a string, found a number (3)",
+    );
     one_error(|v| v["id"] = json!(true), "records[0].id", "expected a string or an unsigned integer");
     one_error(|v| v["id"] = json!(""), "records[0].id", "must not be empty");
     one_error(|v| v["t_SI"] = json!(1.0), "records[0].t", "give `t` (record units) or `t_SI`, not both");
@@ -61,11 +69,20 @@ fn record_level_rules() {
     one_error(|v| remove(v, "", "bodies"), "records[0].bodies", "missing");
     one_error(|v| v["bodies"] = json!({}), "records[0].bodies", "expected an array of two body objects");
     one_error(
-        |v| v["bodies"].as_array_mut().unwrap().push(json!({"name": "c", "m": 1e-8, "r": 1e-5, "x": [0.0, 1.0, 0.0], "v": [0.0, 0.0, 0.0]})),
+        |v| {
+            v["bodies"]
+                .as_array_mut()
+                .unwrap()
+                .push(json!({"name": "c", "m": 1e-8, "r": 1e-5, "x": [0.0, 1.0, 0.0], "v": [0.0, 0.0, 0.0]}))
+        },
         "records[0].bodies",
         "exactly two bodies are needed, found 3",
     );
-    one_error(|v| v["bodies"][1] = json!(7), "records[0].bodies[1]", "expected a body object, found a number");
+    one_error(
+        |v| v["bodies"][1] = json!(7),
+        "records[0].bodies[1]",
+        "expected a body object, found a number",
+    );
     let single: Value = json!(42);
     let batch = parse_batch(&format!("[{}, {single}]", base())).unwrap();
     assert!(batch.records[0].is_ok());
@@ -76,12 +93,28 @@ fn record_level_rules() {
 
 #[test]
 fn unit_rules() {
-    one_error(|v| v["units"]["length"] = json!("furlong"), "records[0].units.length", "unknown length unit `furlong`");
-    one_error(|v| v["units"]["length"] = json!("yr"), "records[0].units.length", "`yr` is a time unit, not a length unit");
+    one_error(
+        |v| v["units"]["length"] = json!("furlong"),
+        "records[0].units.length",
+        "unknown length unit `furlong`",
+    );
+    one_error(
+        |v| v["units"]["length"] = json!("yr"),
+        "records[0].units.length",
+        "`yr` is a time unit, not a length unit",
+    );
     one_error(|v| remove(v, "/units", "mass"), "records[0].units.mass", "missing: name the mass unit");
     one_error(|v| v["units"] = json!(["au", "yr"]), "records[0].units", "a unit list needs three names");
-    one_error(|v| v["units"] = json!(["au", "yr", "day"]), "records[0].units", "found 2 time units, 0 mass units");
-    one_error(|v| v["units"] = json!(["au", "yr", "parsnip"]), "records[0].units[2]", "unknown unit `parsnip`");
+    one_error(
+        |v| v["units"] = json!(["au", "yr", "day"]),
+        "records[0].units",
+        "found 2 time units, 0 mass units",
+    );
+    one_error(
+        |v| v["units"] = json!(["au", "yr", "parsnip"]),
+        "records[0].units[2]",
+        "unknown unit `parsnip`",
+    );
     one_error(|v| v["units"] = json!("au/yr/msun"), "records[0].units", "expected an object");
     one_error(
         |v| v["unit_SI"] = json!({"length": 1.5e11, "time": 31_557_600.0, "mass": 1.988475e30}),
@@ -108,7 +141,11 @@ fn unit_rules() {
         "records[0].G",
         "REBOUND's default G = 1 needs \"units\": {\"length\": \"au\", \"time\": \"yr2pi\", \"mass\": \"msun\"}",
     );
-    one_error(|v| remove(v, "", "units"), "records[0].units", "missing: records[0].t is in the record's units");
+    one_error(
+        |v| remove(v, "", "units"),
+        "records[0].units",
+        "missing: records[0].t is in the record's units",
+    );
     // Values overflowing SI: 1e300 M☉.
     one_error(|v| v["bodies"][0]["m"] = json!(1e300), "records[0].bodies[0].m", "outside the range of f64");
 }
@@ -134,10 +171,22 @@ fn body_rules() {
         &format!("{b}.hash"),
         "expected an unsigned integer (REBOUND's hash), found a number (-3)",
     );
-    one_error(|v| remove(v, "/bodies/0", "m"), &format!("{b}.m"), "missing: give `m` in the record's units or `m_SI` in kg");
-    one_error(|v| v["bodies"][0]["m_SI"] = json!(1e24), &format!("{b}.m"), "give `m` (record units) or `m_SI`, not both");
+    one_error(
+        |v| remove(v, "/bodies/0", "m"),
+        &format!("{b}.m"),
+        "missing: give `m` in the record's units or `m_SI` in kg",
+    );
+    one_error(
+        |v| v["bodies"][0]["m_SI"] = json!(1e24),
+        &format!("{b}.m"),
+        "give `m` (record units) or `m_SI`, not both",
+    );
     one_error(|v| v["bodies"][0]["m"] = json!(-1.0), &format!("{b}.m"), "must be positive (got -1)");
-    one_error(|v| v["bodies"][0]["m"] = json!("heavy"), &format!("{b}.m"), "expected a number, found a string (\"heavy\")");
+    one_error(
+        |v| v["bodies"][0]["m"] = json!("heavy"),
+        &format!("{b}.m"),
+        "expected a number, found a string (\"heavy\")",
+    );
     one_error(|v| v["bodies"][0]["r"] = json!(0.0), &format!("{b}.r"), "must be positive (got 0)");
     one_error(
         |v| {
@@ -147,7 +196,11 @@ fn body_rules() {
         &format!("{b}.r_SI"),
         "must be positive",
     );
-    one_error(|v| v["bodies"][0]["x"] = json!([1.0, 0.0]), &format!("{b}.x"), "expected an array of 3 numbers");
+    one_error(
+        |v| v["bodies"][0]["x"] = json!([1.0, 0.0]),
+        &format!("{b}.x"),
+        "expected an array of 3 numbers",
+    );
     one_error(|v| v["bodies"][0]["x"] = json!(1.0), &format!("{b}.x"), "\"x\": [x, y, z]");
     one_error(|v| remove(v, "/bodies/0", "v"), &format!("{b}.v"), "missing: give `v`");
     one_error(|v| v["bodies"][0]["v_SI"] = json!([0.0, 0.0, 0.0]), &format!("{b}.v"), "not both");
@@ -159,9 +212,21 @@ fn body_rules() {
         &format!("{b}.density"),
         "give at most one of `r_physical`, `r_physical_SI` and `density` (found r_physical, density)",
     );
-    one_error(|v| v["bodies"][0]["r_physical"] = json!(-1e-5), &format!("{b}.r_physical"), "must be positive");
-    one_error(|v| v["bodies"][0]["density"] = json!(0.0), &format!("{b}.density"), "must be positive (got 0)");
-    one_error(|v| v["bodies"][0]["water_mass_fraction"] = json!(1.5), &format!("{b}.water_mass_fraction"), "must lie in [0, 1]");
+    one_error(
+        |v| v["bodies"][0]["r_physical"] = json!(-1e-5),
+        &format!("{b}.r_physical"),
+        "must be positive",
+    );
+    one_error(
+        |v| v["bodies"][0]["density"] = json!(0.0),
+        &format!("{b}.density"),
+        "must be positive (got 0)",
+    );
+    one_error(
+        |v| v["bodies"][0]["water_mass_fraction"] = json!(1.5),
+        &format!("{b}.water_mass_fraction"),
+        "must lie in [0, 1]",
+    );
     one_error(
         |v| {
             v["bodies"][0]["water_mass_fraction"] = json!(0.1);
@@ -182,16 +247,24 @@ fn body_rules() {
         "missing: a built-in material name",
     );
     one_error(
-        |v| v["bodies"][0]["layers"] = json!([{"material": "basalt", "mass_fraction": 0.0}, {"material": "ice", "mass_fraction": 1.0}]),
+        |v| {
+            v["bodies"][0]["layers"] = json!([{"material": "basalt", "mass_fraction": 0.0}, {"material": "ice", "mass_fraction": 1.0}])
+        },
         &format!("{b}.layers[0].mass_fraction"),
         "must lie in (0, 1] (got 0)",
     );
     one_error(
-        |v| v["bodies"][0]["layers"] = json!([{"material": "basalt", "mass_fraction": 0.6}, {"material": "ice", "mass_fraction": 0.3}]),
+        |v| {
+            v["bodies"][0]["layers"] = json!([{"material": "basalt", "mass_fraction": 0.6}, {"material": "ice", "mass_fraction": 0.3}])
+        },
         &format!("{b}.layers"),
         "the mass fractions sum to 0.900000, not 1",
     );
-    one_error(|v| v["bodies"][1]["name"] = json!("a"), "records[0].bodies[1]", "has the same id as bodies[0] (a)");
+    one_error(
+        |v| v["bodies"][1]["name"] = json!("a"),
+        "records[0].bodies[1]",
+        "has the same id as bodies[0] (a)",
+    );
     one_error(
         |v| v["bodies"][1]["x"] = json!([1.0, 0.0, 0.0]),
         "records[0].bodies[1].x",
@@ -211,7 +284,10 @@ fn non_finite_numbers_are_rejected() {
     let got: Vec<String> = errors.iter().map(|e| e.to_string()).collect();
     assert_eq!(
         got,
-        ["records[0].bodies[1].m: must be finite (got NaN)", "records[0].bodies[1].v[1]: must be finite (got inf)"]
+        [
+            "records[0].bodies[1].m: must be finite (got NaN)",
+            "records[0].bodies[1].v[1]: must be finite (got inf)"
+        ]
     );
 }
 
@@ -242,7 +318,8 @@ fn physical_radius_and_composition() {
     let mut v = base();
     v["bodies"][0]["density"] = json!(3000.0);
     v["bodies"][1]["r_physical_SI"] = json!(1.5e6);
-    v["bodies"][1]["layers"] = json!([{"material": "basalt", "mass_fraction": 0.75}, {"material": "ice", "mass_fraction": 0.25}]);
+    v["bodies"][1]["layers"] =
+        json!([{"material": "basalt", "mass_fraction": 0.75}, {"material": "ice", "mass_fraction": 0.25}]);
     let batch = parse_batch(&v.to_string()).unwrap();
     let spec = batch.records[0].as_ref().unwrap();
     let [a, b] = &spec.bodies;
@@ -266,7 +343,8 @@ fn unknown_keys_are_warned_with_their_paths() {
     let batch = parse_batch(&text).unwrap();
     assert_eq!(batch.shape, BatchShape::RecordsObject);
     assert!(batch.records[0].is_ok());
-    let paths: Vec<(Option<usize>, &str)> = batch.warnings.iter().map(|w| (w.index, w.path.as_str())).collect();
+    let paths: Vec<(Option<usize>, &str)> =
+        batch.warnings.iter().map(|w| (w.index, w.path.as_str())).collect();
     assert_eq!(
         paths,
         [

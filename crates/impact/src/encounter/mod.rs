@@ -116,7 +116,9 @@ pub fn parse_batch(text: &str) -> Result<Batch, BatchError> {
             Value::Object(mut object) if object.contains_key("records") => {
                 let records = match object.remove("records").expect("checked") {
                     Value::Array(records) => records,
-                    other => return Err(BatchError::RecordsNotArray { found: describe_kind(&other).to_string() }),
+                    other => {
+                        return Err(BatchError::RecordsNotArray { found: describe_kind(&other).to_string() })
+                    }
                 };
                 let rest = object.into_iter().collect();
                 (BatchShape::RecordsObject, records, record::wrapper_warnings(&rest))

@@ -222,7 +222,12 @@ impl EncounterRecord {
                     if let Some(Lenient::Valid(layers)) = &body.layers {
                         for (k, layer) in layers.iter().enumerate() {
                             if let Lenient::Valid(layer) = layer {
-                                unknown_keys(&mut out, at, &format!("{body_prefix}.layers[{k}]"), &layer.unknown);
+                                unknown_keys(
+                                    &mut out,
+                                    at,
+                                    &format!("{body_prefix}.layers[{k}]"),
+                                    &layer.unknown,
+                                );
                             }
                         }
                     }

@@ -38,7 +38,7 @@ pub const GM_SUN: f64 = 1.327_124_400_419_393_8e20;
 pub const JULIAN_YEAR: f64 = 31_557_600.0;
 
 /// The sidereal year (s), REBOUND's `sidereal_yr`.
-pub const SIDEREAL_YEAR: f64 = 31_558_149.7635;
+pub const SIDEREAL_YEAR: f64 = 31_558_149.763_5;
 
 /// A planet's mass from its GM (km³ s⁻², JPL Horizons/DE430 as in REBOUND's table; the
 /// planet alone where the NAIF code ends in 99, the system with its moons otherwise), in kg
@@ -228,9 +228,9 @@ impl MassUnit {
             MassUnit::Kg => 1.0,
             MassUnit::G => 1e-3,
             MassUnit::Msun => GM_SUN / REBOUND_G_SI,
-            MassUnit::Mmercury => mass_from_gm_km3(2.203_178_000_000_002_1e4),
+            MassUnit::Mmercury => mass_from_gm_km3(2.203_178_000_000_002e4),
             MassUnit::Mvenus => mass_from_gm_km3(3.248_585_920_000_000_6e5),
-            MassUnit::Mearth => mass_from_gm_km3(3.986_004_354_360_959_8e5),
+            MassUnit::Mearth => mass_from_gm_km3(3.986_004_354_360_96e5),
             MassUnit::Mmars => mass_from_gm_km3(4.282_837_362_069_909e4),
             MassUnit::Mjupiter => mass_from_gm_km3(1.266_865_349_218_008e8),
             MassUnit::Msaturn => mass_from_gm_km3(3.793_120_749_865_224e7),
@@ -258,12 +258,7 @@ impl fmt::Display for UnitNames {
 impl UnitNames {
     /// The scale factors of these units.
     pub fn system(self) -> UnitSystem {
-        UnitSystem {
-            length: self.length.si(),
-            time: self.time.si(),
-            mass: self.mass.si(),
-            names: Some(self),
-        }
+        UnitSystem { length: self.length.si(), time: self.time.si(), mass: self.mass.si(), names: Some(self) }
     }
 }
 

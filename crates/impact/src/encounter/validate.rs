@@ -20,9 +20,7 @@
 
 use super::record::{EncounterRecord, Lenient, RawBody, RawId, RawLayer, RawUnitNames, RawUnits};
 use super::spec::{BodyId, BodySpec, ImpactSpec, LayerSpec, PhysicalRadius, RecordType, WATER_MATERIAL};
-use super::units::{
-    LengthUnit, MassUnit, TimeUnit, UnitNames, UnitSystem, G_TOLERANCE, REBOUND_G_SI,
-};
+use super::units::{LengthUnit, MassUnit, TimeUnit, UnitNames, UnitSystem, G_TOLERANCE, REBOUND_G_SI};
 use crate::materials::builtin_names;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -123,6 +121,9 @@ impl Errors {
         }
     }
 }
+
+/// A field as (`key`, `key_SI`).
+type KeyPair<'a, T> = (&'a Option<Lenient<T>>, &'a Option<Lenient<T>>);
 
 /// A value given in the record's units or, with the `_SI` key, in SI.
 enum Given<T> {
@@ -332,7 +333,13 @@ fn named_units(e: &mut Errors, named: &RawUnitNames) -> Result<UnitNames, ()> {
 fn listed_units(e: &mut Errors, list: &[Lenient<String>]) -> Result<UnitNames, ()> {
     let mut ok = true;
     if list.len() != 3 {
-        e.push("units", format!("a unit list needs three names, one length, one time and one mass (found {})", list.len()));
+        e.push(
+            "units",
+            format!(
+                "a unit list needs three names, one length, one time and one mass (found {})",
+                list.len()
+            ),
+        );
         ok = false;
     }
     let (mut length, mut time, mut mass) = (Vec::new(), Vec::new(), Vec::new());
@@ -363,7 +370,8 @@ fn listed_units(e: &mut Errors, list: &[Lenient<String>]) -> Result<UnitNames, (
     if !ok {
         return Err(());
     }
-    let counts = [(Dimension::Length, length.len()), (Dimension::Time, time.len()), (Dimension::Mass, mass.len())];
+    let counts =
+        [(Dimension::Length, length.len()), (Dimension::Time, time.len()), (Dimension::Mass, mass.len())];
     let wrong: Vec<String> =
         counts.iter().filter(|(_, n)| *n != 1).map(|(d, n)| format!("{n} {} units", d.key())).collect();
     if !wrong.is_empty() {
@@ -376,7 +384,8 @@ fn listed_units(e: &mut Errors, list: &[Lenient<String>]) -> Result<UnitNames, (
 /// `unit_SI`: Ok(None) when absent.
 fn unit_scales(e: &mut Errors, record: &EncounterRecord) -> Result<Option<[f64; 3]>, ()> {
     let Some(scales) = &record.unit_si else { return Ok(None) };
-    let scales = e.typed("unit_SI", scales, "an object {\"length\": m, \"time\": s, \"mass\": kg}").ok_or(())?;
+    let scales =
+        e.typed("unit_SI", scales, "an object {\"length\": m, \"time\": s, \"mass\": kg}").ok_or(())?;
     let mut out = [0.0; 3];
     let mut ok = true;
     for (slot, (dimension, field)) in out.iter_mut().zip([
@@ -436,7 +445,12 @@ fn resolve_units(e: &mut Errors, record: &EncounterRecord) -> Units {
                 }
             }
             if ok {
-                Units::Known(UnitSystem { length: scales[0], time: scales[1], mass: scales[2], names: Some(names) })
+                Units::Known(UnitSystem {
+                    length: scales[0],
+                    time: scales[1],
+                    mass: scales[2],
+                    names: Some(names),
+                })
             } else {
                 Units::Broken
             }
@@ -448,34 +462,39 @@ fn resolve_units(e: &mut Errors, record: &EncounterRecord) -> Units {
 pub fn validate(index: usize, record: &EncounterRecord) -> Result<ImpactSpec, Vec<FieldError>> {
     let mut e = Errors { index, prefix: format!("records[{index}]"), list: Vec::new() };
 
-    let id = record.id.as_ref().and_then(|id| match e.typed("id", id, "a string or an unsigned integer")? {
-        RawId::Text(s) if s.is_empty() => {
-            e.push("id", "must not be empty (leave it out instead)");
-            None
-        }
-        RawId::Text(s) => Some(s.clone()),
-        RawId::Number(n) => Some(n.to_string()),
-    });
+    let id =
+        record.id.as_ref().and_then(|id| match e.typed("id", id, "a string or an unsigned integer")? {
+            RawId::Text(s) if s.is_empty() => {
+                e.push("id", "must not be empty (leave it out instead)");
+                None
+            }
+            RawId::Text(s) => Some(s.clone()),
+            RawId::Number(n) => Some(n.to_string()),
+        });
 
     let record_type = match &record.record_type {
         None => {
             e.push("record_type", "missing: `collision` or `encounter`");
             None
         }
-        Some(field) => e.typed("record_type", field, "a string").and_then(|s| {
-            match s.to_ascii_lowercase().as_str() {
+        Some(field) => {
+            e.typed("record_type", field, "a string").and_then(|s| match s.to_ascii_lowercase().as_str() {
                 "collision" => Some(RecordType::Collision),
                 "encounter" => Some(RecordType::Encounter),
                 _ => {
-                    e.push("record_type", format!("unknown record type `{s}`; expected `collision` or `encounter`"));
+                    e.push(
+                        "record_type",
+                        format!("unknown record type `{s}`; expected `collision` or `encounter`"),
+                    );
                     None
                 }
-            }
-        }),
+            })
+        }
     };
 
     let units = resolve_units(&mut e, record);
-    let g_record = record.g.as_ref().and_then(|g| e.typed("G", g, "a number")).and_then(|&g| e.positive("G", g));
+    let g_record =
+        record.g.as_ref().and_then(|g| e.typed("G", g, "a number")).and_then(|&g| e.positive("G", g));
     let mut cx = Context { units, in_record_units: Vec::new() };
 
     let time = pick(&mut e, "t", &record.t, &record.t_si, "a number").ok().flatten();
@@ -556,7 +575,10 @@ pub fn validate(index: usize, record: &EncounterRecord) -> Result<ImpactSpec, Ve
                 e.push("bodies[1]", format!("has the same id as bodies[0] ({})", a.id));
             }
             if a.x == b.x {
-                e.push("bodies[1].x", "the two bodies are at the same position: their relative orbit is undefined");
+                e.push(
+                    "bodies[1].x",
+                    "the two bodies are at the same position: their relative orbit is undefined",
+                );
             }
         }
     }
@@ -565,7 +587,8 @@ pub fn validate(index: usize, record: &EncounterRecord) -> Result<ImpactSpec, Ve
         return Err(e.list);
     }
     let (units, g_si, g_record) = gravity.expect("no errors, so the gravity is resolved");
-    let bodies: Vec<BodySpec> = bodies.expect("no errors").into_iter().map(|b| b.expect("no errors")).collect();
+    let bodies: Vec<BodySpec> =
+        bodies.expect("no errors").into_iter().map(|b| b.expect("no errors")).collect();
     let bodies: [BodySpec; 2] = bodies.try_into().expect("two bodies, as checked");
     Ok(ImpactSpec {
         index,
@@ -592,15 +615,17 @@ fn validate_body(e: &mut Errors, cx: &mut Context, rel: &str, body: &RawBody) ->
             Some(n.clone())
         }
     });
-    let hash = body.hash.as_ref().and_then(|h| e.typed(&field("hash"), h, "an unsigned integer (REBOUND's hash)")).and_then(
-        |&h| match u32::try_from(h) {
+    let hash = body
+        .hash
+        .as_ref()
+        .and_then(|h| e.typed(&field("hash"), h, "an unsigned integer (REBOUND's hash)"))
+        .and_then(|&h| match u32::try_from(h) {
             Ok(h) => Some(h),
             Err(_) => {
                 e.push(&field("hash"), format!("{h} exceeds the 32-bit range of REBOUND's hashes"));
                 None
             }
-        },
-    );
+        });
     let id_given = body.name.is_some() || body.hash.is_some();
     if !id_given {
         e.push(&field("name"), "missing: each body needs an id, `name` (REBOUND 5) or `hash` (REBOUND 4)");
@@ -649,7 +674,7 @@ fn scalar(
     e: &mut Errors,
     cx: &mut Context,
     rel: &str,
-    (record, si): (&Option<Lenient<f64>>, &Option<Lenient<f64>>),
+    (record, si): KeyPair<'_, f64>,
     quantity: Quantity,
 ) -> Option<Option<f64>> {
     match pick(e, rel, record, si, "a number").ok()? {
@@ -680,7 +705,7 @@ fn vector(
     e: &mut Errors,
     cx: &mut Context,
     rel: &str,
-    (record, si): (&Option<Lenient<[f64; 3]>>, &Option<Lenient<[f64; 3]>>),
+    (record, si): KeyPair<'_, [f64; 3]>,
     quantity: Quantity,
 ) -> Option<Option<Vector3<f64>>> {
     let key = last_key(rel).to_string();
@@ -747,7 +772,10 @@ fn physical_radius(
     if given.len() > 1 {
         e.push(
             &format!("{rel}.{}", given[1]),
-            format!("give at most one of `r_physical`, `r_physical_SI` and `density` (found {})", given.join(", ")),
+            format!(
+                "give at most one of `r_physical`, `r_physical_SI` and `density` (found {})",
+                given.join(", ")
+            ),
         );
         return None;
     }
@@ -851,16 +879,18 @@ fn validate_layer(e: &mut Errors, path: &str, layer: &RawLayer) -> Option<LayerS
             e.push(&fraction_path, "missing: the fraction of the body's mass in this layer");
             None
         }
-        Some(field) => e.typed(&fraction_path, field, "a number").copied().and_then(|f| e.finite(&fraction_path, f)).and_then(
-            |f| {
+        Some(field) => e
+            .typed(&fraction_path, field, "a number")
+            .copied()
+            .and_then(|f| e.finite(&fraction_path, f))
+            .and_then(|f| {
                 if f > 0.0 && f <= 1.0 {
                     Some(f)
                 } else {
                     e.push(&fraction_path, format!("must lie in (0, 1] (got {f})"));
                     None
                 }
-            },
-        ),
+            }),
     };
     Some(LayerSpec { material: material?, mass_fraction: fraction? })
 }
