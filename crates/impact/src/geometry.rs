@@ -34,7 +34,7 @@
 //! r(χ) = q + e χ² C(αχ²),   √μ τ(χ) = q χ + e χ³ S(αχ²),
 //!
 //! with Stumpff's functions C and S. For the ellipse χ = E/√α and this is Kepler's equation
-//! τ = sqrt(a³/μ)(E − e sin E) (Murray & Dermott 1999, eq. 2.52); for the hyperbola
+//! τ = sqrt(a³/μ)(E − e sin E) (Murray & Dermott 1999, ch. 2); for the hyperbola
 //! χ = H/sqrt(−α) and τ = sqrt(−a³/μ)(e sinh H − H); at α = 0 it is Barker's equation. A
 //! state's χ follows in closed form from e sin E = σ√α, e cos E = 1 − αr (ellipse) or
 //! e sinh H = σ sqrt(−α) (hyperbola), σ = r·v/√μ, and χ = σ for the parabola; each form

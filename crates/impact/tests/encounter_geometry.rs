@@ -4,7 +4,7 @@
 //! Most cases use G = 1, a target of mass 3 and radius 0.75 at rest at the origin and a
 //! projectile of mass 1 and radius 0.25 (SI otherwise), so that μ = G M_tot = 4 and
 //! R = R_t + R_p = 1; v_esc = sqrt(2μ/R) = sqrt(8). The hand calculations use the
-//! classical forms of Kepler's equation for each conic (Murray & Dermott 1999, §2.4;
+//! classical forms of Kepler's equation for each conic (Murray & Dermott 1999, ch. 2;
 //! Barker's equation for the parabola), independent of the universal variables the code
 //! uses, and, where they would only repeat the code's algebra, a Runge–Kutta integration of
 //! r̈ = −μ r/r³. Closed form against closed form agrees to rounding (a few 1e-15 relative;
