@@ -7,8 +7,10 @@
 //! serves HTTP around it.
 
 pub mod bodies;
+pub mod encounter;
 pub mod equilibrium;
 pub mod fragments;
+pub mod geometry;
 pub mod materials;
 pub mod run;
 pub mod scenario;
