@@ -419,10 +419,15 @@ impl Simulation {
                         if let Some(f) = u_floor {
                             consider(rate(p.energy[a], r.denergy, f), StepLimit::Energy);
                         }
-                        if let Some(f) = s_floor {
+                        // The stress that acts is the damage-reduced (1 − D) S (PHYSICS.md
+                        // "Fracture"), so the limit is on its change: C (|(1 − D) S| + floor)
+                        // /|(1 − D) dS/dt|. Fully damaged material carries no deviatoric stress
+                        // and sets no limit, however fast its (inert) S changes.
+                        let intact = 1.0 - p.damage_cbrt[a].powi(3);
+                        if let Some(f) = s_floor.filter(|_| intact > 0.0) {
                             let s = &p.stress[a];
                             for k in 0..9 {
-                                consider(rate(s[k], r.dstress[k], f), StepLimit::Stress);
+                                consider(rate(intact * s[k], intact * r.dstress[k], f), StepLimit::Stress);
                             }
                         }
                         // D^(1/3) changes by at most 0.1 per step. The change is also clamped
