@@ -4,6 +4,7 @@
 mod bench;
 mod eos;
 mod run;
+mod serve;
 
 use clap::{Parser, Subcommand};
 use std::process::ExitCode;
@@ -23,18 +24,23 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Runs a scenario file: snapshots, damage pictures, checkpoint and summary in --out.
     Run(run::RunArgs),
+    /// The HTTP job service: batches of encounter records in, results and statistics out.
+    Serve(serve::ServeArgs),
 }
 
 /// Parses the command line, runs the command, prints its JSON.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Eos(args) => eos::run(&args),
-        Command::Bench(args) => bench::run(&args),
-        Command::Run(args) => run::run(&args),
+        Command::Eos(args) => eos::run(&args).map(Some),
+        Command::Bench(args) => bench::run(&args).map(Some),
+        Command::Run(args) => run::run(&args).map(Some),
+        // A service prints no JSON at exit: its output is the API.
+        Command::Serve(args) => serve::run(&args).map(|()| None),
     };
     match result {
-        Ok(json) => {
+        Ok(None) => ExitCode::SUCCESS,
+        Ok(Some(json)) => {
             println!("{}", serde_json::to_string_pretty(&json).expect("JSON values always serialise"));
             ExitCode::SUCCESS
         }

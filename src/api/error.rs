@@ -1,0 +1,120 @@
+//! The one error type of the API and its HTTP mapping. Every error body is
+//! `{"error": code, "detail": text}` (with `errors` for invalid records); internal errors are
+//! logged with their cause and answered with a bare "internal error".
+
+use crate::worker::runner::RecordError;
+use axum::http::{header, HeaderValue, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::Serialize;
+use utoipa::ToSchema;
+
+/// The body of every error response.
+#[derive(Debug, Serialize, ToSchema)]
+pub struct ErrorBody {
+    /// A stable code (`malformed_json`, `invalid_records`, `not_found`, …).
+    pub error: &'static str,
+    pub detail: String,
+    /// Every problem of every invalid record (422 `invalid_records` only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub errors: Option<Vec<RecordError>>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ApiError {
+    #[error("{0}")]
+    MalformedJson(String),
+    #[error("{0}")]
+    BadRequest(String),
+    #[error("missing or wrong bearer token")]
+    Unauthorized,
+    #[error("{0}")]
+    NotFound(String),
+    #[error("no route for {0}")]
+    NoRoute(String),
+    #[error("method not allowed")]
+    MethodNotAllowed,
+    #[error("{detail}")]
+    Conflict { code: &'static str, detail: String },
+    #[error("{0}")]
+    TooLarge(String),
+    #[error("expected a body of Content-Type application/json")]
+    UnsupportedMediaType,
+    #[error("{0}")]
+    InvalidBody(String),
+    #[error("{} invalid record(s); nothing was stored", .0.len())]
+    InvalidRecords(Vec<RecordError>),
+    #[error("the queue holds {queued} jobs and takes at most {limit}; retry later")]
+    QueueFull { queued: i64, limit: usize },
+    #[error("internal error")]
+    Internal(#[from] anyhow::Error),
+}
+
+impl From<sqlx::Error> for ApiError {
+    fn from(e: sqlx::Error) -> Self {
+        ApiError::Internal(e.into())
+    }
+}
+
+/// Seconds a client should wait after a full queue.
+pub const RETRY_AFTER_SECONDS: u32 = 30;
+
+impl ApiError {
+    pub fn status(&self) -> StatusCode {
+        match self {
+            ApiError::MalformedJson(_) | ApiError::BadRequest(_) => StatusCode::BAD_REQUEST,
+            ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
+            ApiError::NotFound(_) | ApiError::NoRoute(_) => StatusCode::NOT_FOUND,
+            ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
+            ApiError::Conflict { .. } => StatusCode::CONFLICT,
+            ApiError::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
+            ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+            ApiError::InvalidBody(_) | ApiError::InvalidRecords(_) => StatusCode::UNPROCESSABLE_ENTITY,
+            ApiError::QueueFull { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+        }
+    }
+
+    pub fn code(&self) -> &'static str {
+        match self {
+            ApiError::MalformedJson(_) => "malformed_json",
+            ApiError::BadRequest(_) => "bad_request",
+            ApiError::Unauthorized => "unauthorized",
+            ApiError::NotFound(_) => "not_found",
+            ApiError::NoRoute(_) => "no_route",
+            ApiError::MethodNotAllowed => "method_not_allowed",
+            ApiError::Conflict { code, .. } => code,
+            ApiError::TooLarge(_) => "too_large",
+            ApiError::UnsupportedMediaType => "unsupported_media_type",
+            ApiError::InvalidBody(_) => "invalid_body",
+            ApiError::InvalidRecords(_) => "invalid_records",
+            ApiError::QueueFull { .. } => "queue_full",
+            ApiError::Internal(_) => "internal",
+        }
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        if let ApiError::Internal(e) = &self {
+            tracing::error!(error = ?e, "internal error");
+        }
+        let status = self.status();
+        let code = self.code();
+        let detail = self.to_string();
+        let retry = matches!(self, ApiError::QueueFull { .. });
+        let unauthorized = matches!(self, ApiError::Unauthorized);
+        let errors = match self {
+            ApiError::InvalidRecords(errors) => Some(errors),
+            _ => None,
+        };
+        let mut response = (status, Json(ErrorBody { error: code, detail, errors })).into_response();
+        if retry {
+            response.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(RETRY_AFTER_SECONDS));
+        }
+        if unauthorized {
+            response.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+        }
+        response
+    }
+}

@@ -1,0 +1,57 @@
+//! The HTTP API: routes under `/v1` (plus `/healthz` and `/metrics`), their bodies, the error
+//! type every failure maps to, and the bearer-token check.
+
+mod auth;
+pub mod dto;
+pub mod error;
+mod extract;
+pub mod openapi;
+mod routes;
+pub mod statistics;
+
+pub use auth::token_matches;
+
+use crate::config::Settings;
+use crate::telemetry::Metrics;
+use crate::worker::cancel::Controls;
+use crate::worker::runner::JobRunner;
+use axum::extract::DefaultBodyLimit;
+use axum::routing::{get, post};
+use axum::Router;
+use sqlx::SqlitePool;
+use std::sync::Arc;
+use tokio::sync::Notify;
+
+/// What every handler shares.
+#[derive(Clone)]
+pub struct AppState {
+    pub pool: SqlitePool,
+    pub runner: Arc<dyn JobRunner>,
+    pub controls: Arc<Controls>,
+    pub metrics: Arc<Metrics>,
+    pub settings: Arc<Settings>,
+    /// Wakes idle workers when a batch queues jobs.
+    pub wake: Arc<Notify>,
+}
+
+/// The router with its error fallbacks, body limit, token check and request log.
+pub fn router(state: AppState) -> Router {
+    let limit = state.settings.limits.max_body_bytes;
+    Router::new()
+        .route("/v1/batches", post(routes::create_batch))
+        .route("/v1/batches/{id}", get(routes::get_batch).delete(routes::cancel_batch))
+        .route("/v1/jobs", get(routes::list_jobs))
+        .route("/v1/jobs/{id}", get(routes::get_job).delete(routes::cancel_job))
+        .route("/v1/jobs/{id}/result", get(routes::get_result))
+        .route("/v1/evaluate", post(routes::evaluate))
+        .route("/v1/statistics", get(routes::statistics))
+        .route("/v1/openapi.json", get(routes::openapi))
+        .route("/healthz", get(routes::healthz))
+        .route("/metrics", get(routes::metrics))
+        .fallback(routes::no_route)
+        .method_not_allowed_fallback(routes::method_not_allowed)
+        .layer(DefaultBodyLimit::max(limit))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token))
+        .layer(axum::middleware::from_fn(crate::telemetry::log_request))
+        .with_state(state)
+}

@@ -1,0 +1,413 @@
+//! The handlers. Each documents its route for the OpenAPI document (`#[utoipa::path]`); CPU
+//! work (validating and answering records) runs on the blocking pool, never on the runtime's
+//! threads.
+
+use super::dto::*;
+use super::error::{ApiError, ErrorBody};
+use super::extract::{IdPath, JsonBody, Query};
+use super::statistics::{self, Statistics};
+use super::AppState;
+use crate::db::batches::{self, NewBatch, NewJob, Submission};
+use crate::db::jobs::{self, Cancel, JobStatus, ListFilter};
+use crate::db::results;
+use crate::worker::runner::{Evaluation, Model, RecordError, ResultSummary, RunSettings, ValidatedRecord};
+use axum::extract::State;
+use axum::http::{header, HeaderMap, StatusCode};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use sha2::{Digest, Sha256};
+use std::collections::{HashMap, HashSet};
+use uuid::Uuid;
+
+/// The longest Idempotency-Key accepted.
+const MAX_IDEMPOTENCY_KEY: usize = 255;
+const DEFAULT_PAGE: u32 = 100;
+const MAX_PAGE: u32 = 1000;
+
+fn json_text(status: StatusCode, text: String) -> Response {
+    (status, [(header::CONTENT_TYPE, "application/json")], text).into_response()
+}
+
+/// The jobs a validated batch becomes, and its warnings; or the records whose ids clash.
+fn plan_jobs(
+    validated: Vec<ValidatedRecord>,
+    run: &RunSettings,
+    runner: &dyn crate::worker::runner::JobRunner,
+) -> Result<(Vec<NewJob>, Vec<String>), Vec<RecordError>> {
+    let mut warnings = Vec::new();
+    let mut errors = Vec::new();
+    let mut first_with_content: HashMap<String, (usize, usize)> = HashMap::new();
+    let mut unique: Vec<(usize, ValidatedRecord)> = Vec::new();
+    for (index, v) in validated.into_iter().enumerate() {
+        let content = v.record.to_string();
+        if let Some(&(first, _)) = first_with_content.get(&content) {
+            warnings.push(format!("encounters[{index}] duplicates encounters[{first}]: it runs once"));
+            continue;
+        }
+        first_with_content.insert(content, (index, unique.len()));
+        unique.push((index, v));
+    }
+    // Records' own ids first, so a derived id never takes a name a record asked for.
+    let mut taken: HashMap<String, usize> = HashMap::new();
+    for (index, v) in &unique {
+        if let Some(id) = &v.id {
+            if let Some(first) = taken.insert(id.clone(), *index) {
+                errors.push(RecordError {
+                    index: *index,
+                    path: "/id".into(),
+                    reason: format!("encounters[{first}] has the same id with different content"),
+                });
+            }
+        }
+    }
+    if !errors.is_empty() {
+        return Err(errors);
+    }
+    let mut used: HashSet<String> = taken.into_keys().collect();
+    let mut jobs = Vec::with_capacity(unique.len());
+    for (_, v) in unique {
+        let encounter_id = match &v.id {
+            Some(id) => id.clone(),
+            None => {
+                let mut candidate = v.derived_id.clone();
+                let mut k = 2;
+                while used.contains(&candidate) {
+                    candidate = format!("{}#{k}", v.derived_id);
+                    k += 1;
+                }
+                used.insert(candidate.clone());
+                candidate
+            }
+        };
+        let (status, result) = match runner.evaluate(&v, run) {
+            Evaluation::NoContact(r) => (JobStatus::NoContact, Some(r)),
+            Evaluation::Answered(r) => (JobStatus::Done, Some(r)),
+            Evaluation::NeedsRun => (JobStatus::Queued, None),
+        };
+        jobs.push(NewJob { id: Uuid::now_v7(), encounter_id, record: v.record, status, result });
+    }
+    Ok((jobs, warnings))
+}
+
+fn check_run(run: &RunSettings, max_particles: u64) -> Result<(), ApiError> {
+    if run.particles == 0 || run.particles > max_particles {
+        return Err(ApiError::InvalidBody(format!(
+            "/run/particles: must be between 1 and {max_particles} (got {})",
+            run.particles
+        )));
+    }
+    if !(run.end_time_factor.is_finite() && run.end_time_factor > 0.0) {
+        return Err(ApiError::InvalidBody(format!(
+            "/run/end_time_factor: must be positive and finite (got {})",
+            run.end_time_factor
+        )));
+    }
+    Ok(())
+}
+
+async fn batch_answer(state: &AppState, batch_id: Uuid, warnings: Vec<String>) -> Result<BatchCreated, ApiError> {
+    let jobs = jobs::of_batch(&state.pool, batch_id)
+        .await?
+        .into_iter()
+        .map(|(id, encounter_id, status)| JobRef {
+            job_id: Uuid::parse_str(&id).expect("stored job ids are UUIDs"),
+            encounter_id,
+            status: JobStatus::parse(&status).expect("the schema's CHECK admits only known statuses"),
+        })
+        .collect();
+    Ok(BatchCreated { batch_id, jobs, warnings })
+}
+
+/// Submits a batch of encounter records.
+#[utoipa::path(post, path = "/v1/batches", tag = "batches",
+    request_body = BatchRequest,
+    params(("Idempotency-Key" = Option<String>, Header,
+        description = "Makes retries safe: the same key and body return the original batch")),
+    responses(
+        (status = 202, description = "Stored; records that needed no run are already answered", body = BatchCreated),
+        (status = 400, description = "Malformed JSON", body = ErrorBody),
+        (status = 401, description = "Missing or wrong token", body = ErrorBody),
+        (status = 409, description = "Idempotency-Key reused with another body", body = ErrorBody),
+        (status = 413, description = "Body or batch too large", body = ErrorBody),
+        (status = 415, description = "Not JSON", body = ErrorBody),
+        (status = 422, description = "Invalid records (nothing stored)", body = ErrorBody),
+        (status = 503, description = "Queue full (see Retry-After)", body = ErrorBody)))]
+pub async fn create_batch(
+    State(state): State<AppState>,
+    headers: HeaderMap,
+    body: JsonBody<BatchRequest>,
+) -> Result<Response, ApiError> {
+    let JsonBody { value: req, bytes } = body;
+    let limits = &state.settings.limits;
+    let key = match headers.get("idempotency-key") {
+        None => None,
+        Some(v) => match v.to_str() {
+            Ok(k) if !k.is_empty() && k.len() <= MAX_IDEMPOTENCY_KEY => Some(k.to_owned()),
+            _ => {
+                return Err(ApiError::BadRequest(format!(
+                    "Idempotency-Key must be 1 to {MAX_IDEMPOTENCY_KEY} visible ASCII characters"
+                )))
+            }
+        },
+    };
+    if req.encounters.is_empty() {
+        return Err(ApiError::InvalidBody("/encounters: at least one record is needed".into()));
+    }
+    if req.encounters.len() > limits.max_encounters_per_batch {
+        return Err(ApiError::TooLarge(format!(
+            "the batch has {} encounters; this server takes at most {} per batch",
+            req.encounters.len(),
+            limits.max_encounters_per_batch
+        )));
+    }
+    let run = req.run.unwrap_or_default();
+    check_run(&run, limits.max_particles_per_job)?;
+    let runner = state.runner.clone();
+    let encounters = req.encounters;
+    let planned_run = run.clone();
+    let planned = tokio::task::spawn_blocking(move || {
+        let validated = runner.validate(&encounters)?;
+        plan_jobs(validated, &planned_run, runner.as_ref())
+    })
+    .await
+    .map_err(|e| ApiError::Internal(anyhow::anyhow!("validating the batch panicked: {e}")))?;
+    let (new_jobs, warnings) = planned.map_err(ApiError::InvalidRecords)?;
+    let batch = NewBatch {
+        id: Uuid::now_v7(),
+        name: req.name,
+        campaign: req.campaign,
+        run,
+        idempotency_key: key,
+        body_sha256: format!("{:x}", Sha256::digest(&bytes)),
+        warnings: warnings.clone(),
+    };
+    match batches::submit(&state.pool, &batch, &new_jobs, limits.max_queue).await? {
+        Submission::Created => {
+            let queued = new_jobs.iter().filter(|j| j.status == JobStatus::Queued).count();
+            for j in &new_jobs {
+                tracing::info!(job_id = %j.id, batch_id = %batch.id, status = j.status.as_str(), "job created");
+            }
+            if queued > 0 {
+                state.wake.notify_waiters();
+            }
+            let answer = BatchCreated {
+                batch_id: batch.id,
+                jobs: new_jobs
+                    .into_iter()
+                    .map(|j| JobRef { job_id: j.id, encounter_id: j.encounter_id, status: j.status })
+                    .collect(),
+                warnings,
+            };
+            Ok((StatusCode::ACCEPTED, Json(answer)).into_response())
+        }
+        Submission::Replayed(id) => {
+            let stored = batches::get(&state.pool, id).await?.map(|b| b.warnings);
+            let warnings = stored.and_then(|w| serde_json::from_str(&w).ok()).unwrap_or_default();
+            Ok((StatusCode::ACCEPTED, Json(batch_answer(&state, id, warnings).await?)).into_response())
+        }
+        Submission::KeyConflict(id) => Err(ApiError::Conflict {
+            code: "idempotency_key_reused",
+            detail: format!("this Idempotency-Key created batch {id} with a different body"),
+        }),
+        Submission::QueueFull { queued } => Err(ApiError::QueueFull { queued, limit: limits.max_queue }),
+    }
+}
+
+/// A batch: its settings, jobs per status and overall progress.
+#[utoipa::path(get, path = "/v1/batches/{id}", tag = "batches",
+    params(("id" = Uuid, Path, description = "Batch id")),
+    responses((status = 200, body = BatchView), (status = 404, body = ErrorBody)))]
+pub async fn get_batch(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Json<BatchView>, ApiError> {
+    let b = batches::get(&state.pool, id).await?.ok_or_else(|| ApiError::NotFound(format!("no batch {id}")))?;
+    let mut counts = StatusCounts::default();
+    let (mut total, mut done) = (0, 0.0);
+    for (status, n, progress) in batches::status_counts(&state.pool, id).await? {
+        let status = JobStatus::parse(&status).expect("the schema's CHECK admits only known statuses");
+        counts.add(status, n);
+        total += n;
+        done += if status.is_final() { n as f64 } else { progress };
+    }
+    Ok(Json(BatchView {
+        batch_id: id,
+        name: b.name,
+        campaign: b.campaign,
+        run: serde_json::from_str(&b.run).map_err(anyhow::Error::from)?,
+        created_at: rfc3339(b.created_at),
+        jobs: total,
+        counts,
+        progress: if total > 0 { done / total as f64 } else { 1.0 },
+        warnings: serde_json::from_str(&b.warnings).map_err(anyhow::Error::from)?,
+    }))
+}
+
+/// Cancels every queued or running job of a batch.
+#[utoipa::path(delete, path = "/v1/batches/{id}", tag = "batches",
+    params(("id" = Uuid, Path, description = "Batch id")),
+    responses((status = 202, body = BatchCanceled), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
+pub async fn cancel_batch(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Response, ApiError> {
+    if batches::get(&state.pool, id).await?.is_none() {
+        return Err(ApiError::NotFound(format!("no batch {id}")));
+    }
+    let canceled = jobs::cancel_batch(&state.pool, id).await?;
+    for (job, was) in &canceled {
+        if *was == JobStatus::Running {
+            state.controls.stop(job);
+        }
+        tracing::info!(job_id = %job, was = was.as_str(), "job canceled");
+    }
+    Ok((StatusCode::ACCEPTED, Json(BatchCanceled { batch_id: id, canceled: canceled.len() })).into_response())
+}
+
+/// Jobs in creation order, a page at a time.
+#[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(JobListQuery),
+    responses((status = 200, body = JobList), (status = 400, body = ErrorBody)))]
+pub async fn list_jobs(State(state): State<AppState>, Query(q): Query<JobListQuery>) -> Result<Json<JobList>, ApiError> {
+    let limit = q.limit.unwrap_or(DEFAULT_PAGE);
+    if !(1..=MAX_PAGE).contains(&limit) {
+        return Err(ApiError::BadRequest(format!("limit must be between 1 and {MAX_PAGE} (got {limit})")));
+    }
+    let filter = ListFilter { batch: q.batch, status: q.status, after: q.cursor, limit };
+    let mut rows = jobs::list(&state.pool, &filter)
+        .await?
+        .ok_or_else(|| ApiError::BadRequest("cursor names no job".into()))?;
+    let more = rows.len() > limit as usize;
+    rows.truncate(limit as usize);
+    let next_cursor = if more { rows.last().map(|r| r.id.clone()) } else { None };
+    Ok(Json(JobList { jobs: rows.into_iter().map(JobView::from).collect(), next_cursor }))
+}
+
+/// One job's status, progress, attempts, times and error.
+#[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs",
+    params(("id" = Uuid, Path, description = "Job id")),
+    responses((status = 200, body = JobView), (status = 404, body = ErrorBody)))]
+pub async fn get_job(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Json<JobView>, ApiError> {
+    let row = jobs::get(&state.pool, id).await?.ok_or_else(|| ApiError::NotFound(format!("no job {id}")))?;
+    Ok(Json(row.into()))
+}
+
+/// Cancels a queued job (it never starts) or a running one (it stops within a few steps).
+#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs",
+    params(("id" = Uuid, Path, description = "Job id")),
+    responses((status = 202, body = JobCanceled), (status = 401, body = ErrorBody),
+        (status = 404, body = ErrorBody), (status = 409, description = "Already finished", body = ErrorBody)))]
+pub async fn cancel_job(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Response, ApiError> {
+    match jobs::cancel(&state.pool, id).await? {
+        Cancel::Canceled { was } => {
+            if was == JobStatus::Running {
+                state.controls.stop(&id.to_string());
+            }
+            tracing::info!(job_id = %id, was = was.as_str(), "job canceled");
+            let answer = JobCanceled { job_id: id, status: JobStatus::Canceled, was };
+            Ok((StatusCode::ACCEPTED, Json(answer)).into_response())
+        }
+        Cancel::Finished(s) => Err(ApiError::Conflict {
+            code: "job_finished",
+            detail: format!("job {id} is already {}", s.as_str()),
+        }),
+        Cancel::NotFound => Err(ApiError::NotFound(format!("no job {id}"))),
+    }
+}
+
+/// The result of a done job (a no_contact job's answer too); 409 naming the status otherwise.
+#[utoipa::path(get, path = "/v1/jobs/{id}/result", tag = "jobs",
+    params(("id" = Uuid, Path, description = "Job id")),
+    responses((status = 200, description = "The result JSON", body = Object),
+        (status = 404, body = ErrorBody), (status = 409, description = "Not done", body = ErrorBody)))]
+pub async fn get_result(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Response, ApiError> {
+    let row = jobs::get(&state.pool, id).await?.ok_or_else(|| ApiError::NotFound(format!("no job {id}")))?;
+    let status = row.status();
+    if !matches!(status, JobStatus::Done | JobStatus::NoContact) {
+        return Err(ApiError::Conflict {
+            code: "not_done",
+            detail: format!("job {id} is {}: no result", status.as_str()),
+        });
+    }
+    let result = results::get(&state.pool, id)
+        .await?
+        .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("job {id} is {} without a result", status.as_str())))?;
+    Ok(json_text(StatusCode::OK, result))
+}
+
+/// One record answered at once by the scaling law (or as a miss): for REBOUND's
+/// `collision_resolve` callback. The body is the record itself.
+#[utoipa::path(post, path = "/v1/evaluate", tag = "evaluate",
+    request_body(content = Object, description = "One encounter record"),
+    responses((status = 200, body = Evaluated), (status = 401, body = ErrorBody), (status = 422, body = ErrorBody)))]
+pub async fn evaluate(
+    State(state): State<AppState>,
+    body: JsonBody<serde_json::Value>,
+) -> Result<Json<Evaluated>, ApiError> {
+    let runner = state.runner.clone();
+    let record = body.value;
+    let run = RunSettings { model: Model::ScalingLaw, ..RunSettings::default() };
+    let answer = tokio::task::spawn_blocking(move || {
+        let v = runner.validate(std::slice::from_ref(&record))?.remove(0);
+        Ok(runner.evaluate(&v, &run))
+    })
+    .await
+    .map_err(|e| ApiError::Internal(anyhow::anyhow!("evaluating panicked: {e}")))?
+    .map_err(ApiError::InvalidRecords)?;
+    match answer {
+        Evaluation::NoContact(result) => Ok(Json(Evaluated { status: JobStatus::NoContact, result })),
+        Evaluation::Answered(result) => Ok(Json(Evaluated { status: JobStatus::Done, result })),
+        Evaluation::NeedsRun => {
+            Err(ApiError::Internal(anyhow::anyhow!("the runner asked for a run under the scaling-law model")))
+        }
+    }
+}
+
+/// Aggregated outcomes, water retention, M_lr/M_tot against LS12, fragments.
+#[utoipa::path(get, path = "/v1/statistics", tag = "statistics", params(StatisticsQuery),
+    responses((status = 200, body = Statistics), (status = 400, body = ErrorBody)))]
+pub async fn statistics(
+    State(state): State<AppState>,
+    Query(q): Query<StatisticsQuery>,
+) -> Result<Json<Statistics>, ApiError> {
+    let scope = results::Scope {
+        batch: q.batch,
+        campaign: q.campaign,
+        model: q.model.map(|m| m.as_str().to_owned()),
+    };
+    let (texts, no_contact) = results::summaries(&state.pool, &scope).await?;
+    let stats = tokio::task::spawn_blocking(move || {
+        let summaries = texts
+            .iter()
+            .map(|t| serde_json::from_str::<ResultSummary>(t))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok::<_, serde_json::Error>(statistics::aggregate(&summaries, no_contact as usize))
+    })
+    .await
+    .map_err(|e| ApiError::Internal(anyhow::anyhow!("aggregating panicked: {e}")))?
+    .map_err(|e| ApiError::Internal(anyhow::anyhow!("a stored summary does not parse: {e}")))?;
+    Ok(Json(stats))
+}
+
+/// Liveness: the database answers, with its connection settings.
+#[utoipa::path(get, path = "/healthz", tag = "operations", responses((status = 200, body = Health)))]
+pub async fn healthz(State(state): State<AppState>) -> Result<Json<Health>, ApiError> {
+    Ok(Json(Health { status: "ok", database: crate::db::pragmas(&state.pool).await? }))
+}
+
+/// Prometheus text: queue depth, running, done, failed, job durations.
+#[utoipa::path(get, path = "/metrics", tag = "operations",
+    responses((status = 200, description = "Prometheus text format", body = String, content_type = "text/plain")))]
+pub async fn metrics(State(state): State<AppState>) -> Result<Response, ApiError> {
+    let counts = jobs::counts(&state.pool).await?;
+    let text = state.metrics.render(&counts);
+    Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text).into_response())
+}
+
+/// This document.
+#[utoipa::path(get, path = "/v1/openapi.json", tag = "operations",
+    responses((status = 200, description = "The OpenAPI 3.1 document", body = Object)))]
+pub async fn openapi() -> Response {
+    json_text(StatusCode::OK, super::openapi::document())
+}
+
+pub async fn no_route(uri: axum::http::Uri) -> ApiError {
+    ApiError::NoRoute(uri.path().to_owned())
+}
+
+pub async fn method_not_allowed() -> ApiError {
+    ApiError::MethodNotAllowed
+}

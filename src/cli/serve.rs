@@ -1,0 +1,113 @@
+//! `collide serve`: the HTTP job service. Prints `{"listening": "ADDR"}` on stdout once it
+//! accepts requests (so scripts and tests can bind port 0 and read the port), logs to stderr,
+//! and on SIGTERM or Ctrl-C stops gracefully, putting running jobs back in the queue.
+
+use crate::config::Partial;
+use crate::startup::Application;
+use crate::worker::stand_in::StandInRunner;
+use clap::Args;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::Arc;
+
+/// Flags, each also read from its `COLLIDE_*` environment variable; unset ones come from the
+/// `--config` file, then the defaults of `config.rs`.
+#[derive(Args, Debug)]
+pub struct ServeArgs {
+    /// A TOML file with any of the settings below (snake_case keys).
+    #[arg(long, env = "COLLIDE_CONFIG")]
+    pub config: Option<PathBuf>,
+    /// Address to listen on [default: 127.0.0.1:8080].
+    #[arg(long, env = "COLLIDE_BIND")]
+    pub bind: Option<SocketAddr>,
+    /// SQLite database file, created if missing [default: ./collide.db].
+    #[arg(long, env = "COLLIDE_DB")]
+    pub db: Option<PathBuf>,
+    /// Jobs run at once [default: 1].
+    #[arg(long, env = "COLLIDE_WORKERS")]
+    pub workers: Option<usize>,
+    /// Threads of each job's rayon pool [default: all cores].
+    #[arg(long, env = "COLLIDE_THREADS_PER_JOB")]
+    pub threads_per_job: Option<usize>,
+    /// File holding the bearer token POST and DELETE require.
+    #[arg(long, env = "COLLIDE_TOKEN_FILE")]
+    pub token_file: Option<PathBuf>,
+    /// Allow a non-loopback --bind without a token.
+    #[arg(long, env = "COLLIDE_INSECURE", num_args = 0..=1, default_missing_value = "true")]
+    pub insecure: Option<bool>,
+    /// Largest request body in bytes [default: 64 MiB].
+    #[arg(long, env = "COLLIDE_MAX_BODY_BYTES")]
+    pub max_body_bytes: Option<usize>,
+    /// Most encounters in one batch [default: 10000].
+    #[arg(long, env = "COLLIDE_MAX_ENCOUNTERS_PER_BATCH")]
+    pub max_encounters_per_batch: Option<usize>,
+    /// Most particles one job may ask for [default: 2000000].
+    #[arg(long, env = "COLLIDE_MAX_PARTICLES_PER_JOB")]
+    pub max_particles_per_job: Option<u64>,
+    /// Most queued jobs; beyond, new batches get 503 [default: 100000].
+    #[arg(long, env = "COLLIDE_MAX_QUEUE")]
+    pub max_queue: Option<usize>,
+    /// Seconds a running job's lease lasts without renewal [default: 15].
+    #[arg(long, env = "COLLIDE_LEASE_SECONDS")]
+    pub lease_seconds: Option<f64>,
+    /// Claims before a crashing (panicking or lease-losing) job fails [default: 3].
+    #[arg(long, env = "COLLIDE_MAX_ATTEMPTS")]
+    pub max_attempts: Option<u32>,
+}
+
+impl ServeArgs {
+    fn partial(&self) -> Partial {
+        Partial {
+            bind: self.bind,
+            db: self.db.clone(),
+            workers: self.workers,
+            threads_per_job: self.threads_per_job,
+            token_file: self.token_file.clone(),
+            insecure: self.insecure,
+            max_body_bytes: self.max_body_bytes,
+            max_encounters_per_batch: self.max_encounters_per_batch,
+            max_particles_per_job: self.max_particles_per_job,
+            max_queue: self.max_queue,
+            lease_seconds: self.lease_seconds,
+            max_attempts: self.max_attempts,
+        }
+    }
+}
+
+pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
+    crate::telemetry::init();
+    let file = match &args.config {
+        Some(path) => Partial::from_file(path)?,
+        None => Partial::default(),
+    };
+    let settings = args.partial().or(file).resolve()?;
+    let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
+    runtime.block_on(async {
+        let app = Application::build(settings, Arc::new(StandInRunner)).await?;
+        println!("{}", serde_json::json!({"listening": app.local_addr()?.to_string()}));
+        app.run(shutdown_signal()).await
+    })
+}
+
+/// Resolves on SIGTERM (how Docker and systemd stop a service) or Ctrl-C.
+async fn shutdown_signal() {
+    let ctrl_c = async {
+        let _ = tokio::signal::ctrl_c().await;
+    };
+    #[cfg(unix)]
+    let term = async {
+        match tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()) {
+            Ok(mut s) => {
+                s.recv().await;
+            }
+            Err(_) => std::future::pending::<()>().await,
+        }
+    };
+    #[cfg(not(unix))]
+    let term = std::future::pending::<()>();
+    tokio::select! {
+        _ = ctrl_c => {}
+        _ = term => {}
+    }
+    tracing::info!("shutdown signal received");
+}

@@ -1,0 +1,168 @@
+//! The server's settings: one typed [`Settings`], resolved once at start-up from command-line
+//! flags, `COLLIDE_*` environment variables (clap reads both) and an optional TOML file, in that
+//! order of precedence, over documented defaults. Nothing is looked up by name later.
+
+use anyhow::{bail, Context};
+use serde::Deserialize;
+use std::net::SocketAddr;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
+
+/// Every setting of `collide serve`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    pub bind: SocketAddr,
+    /// The SQLite file; created when missing.
+    pub db: PathBuf,
+    /// Jobs run at once, each on its own rayon pool.
+    pub workers: usize,
+    pub threads_per_job: usize,
+    /// The bearer token POST and DELETE require, read from the token file at start-up.
+    pub token: Option<String>,
+    /// Allows a non-loopback bind without a token.
+    pub insecure: bool,
+    pub limits: Limits,
+    pub queue: QueueSettings,
+}
+
+/// What one request may ask for.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Limits {
+    /// 64 MiB by default: a batch of 10 000 records of a few hundred bytes each with room to
+    /// spare, where axum's default of 2 MB would cut real campaigns.
+    pub max_body_bytes: usize,
+    pub max_encounters_per_batch: usize,
+    pub max_particles_per_job: u64,
+    /// Queued jobs beyond which a new batch gets 503 with Retry-After.
+    pub max_queue: usize,
+}
+
+/// How the queue treats running jobs.
+#[derive(Clone, Debug, PartialEq)]
+pub struct QueueSettings {
+    /// A running job whose lease is not renewed within this time goes back to the queue.
+    pub lease: Duration,
+    /// Claims a job may have before a lost lease or a panic fails it.
+    pub max_attempts: u32,
+}
+
+impl QueueSettings {
+    /// Progress is written, and so the lease renewed, five times per lease: a worker must miss
+    /// four writes in a row before its job is taken away.
+    pub fn heartbeat(&self) -> Duration {
+        self.lease / 5
+    }
+}
+
+/// The defaults; `threads_per_job` takes every core, as one SPH run uses them all well.
+pub const DEFAULT_BIND: &str = "127.0.0.1:8080";
+pub const DEFAULT_DB: &str = "./collide.db";
+pub const DEFAULT_WORKERS: usize = 1;
+pub const DEFAULT_MAX_BODY_BYTES: usize = 64 * 1024 * 1024;
+pub const DEFAULT_MAX_ENCOUNTERS_PER_BATCH: usize = 10_000;
+pub const DEFAULT_MAX_PARTICLES_PER_JOB: u64 = 2_000_000;
+pub const DEFAULT_MAX_QUEUE: usize = 100_000;
+/// Long enough that a busy machine never misses four heartbeats, short enough that a crashed
+/// server's jobs restart within half a minute of the next start.
+pub const DEFAULT_LEASE_SECONDS: f64 = 15.0;
+pub const DEFAULT_MAX_ATTEMPTS: u32 = 3;
+
+/// The settings as given (flags and environment, or a file), each optional.
+#[derive(Clone, Debug, Default, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct Partial {
+    pub bind: Option<SocketAddr>,
+    pub db: Option<PathBuf>,
+    pub workers: Option<usize>,
+    pub threads_per_job: Option<usize>,
+    pub token_file: Option<PathBuf>,
+    pub insecure: Option<bool>,
+    pub max_body_bytes: Option<usize>,
+    pub max_encounters_per_batch: Option<usize>,
+    pub max_particles_per_job: Option<u64>,
+    pub max_queue: Option<usize>,
+    pub lease_seconds: Option<f64>,
+    pub max_attempts: Option<u32>,
+}
+
+impl Partial {
+    /// Reads a TOML settings file with the same keys as the flags (snake_case).
+    pub fn from_file(path: &Path) -> anyhow::Result<Self> {
+        let text = std::fs::read_to_string(path).with_context(|| format!("config file {}", path.display()))?;
+        toml::from_str(&text).with_context(|| format!("config file {}", path.display()))
+    }
+
+    /// `self` where given, else `other`.
+    pub fn or(self, other: Partial) -> Partial {
+        Partial {
+            bind: self.bind.or(other.bind),
+            db: self.db.or(other.db),
+            workers: self.workers.or(other.workers),
+            threads_per_job: self.threads_per_job.or(other.threads_per_job),
+            token_file: self.token_file.or(other.token_file),
+            insecure: self.insecure.or(other.insecure),
+            max_body_bytes: self.max_body_bytes.or(other.max_body_bytes),
+            max_encounters_per_batch: self.max_encounters_per_batch.or(other.max_encounters_per_batch),
+            max_particles_per_job: self.max_particles_per_job.or(other.max_particles_per_job),
+            max_queue: self.max_queue.or(other.max_queue),
+            lease_seconds: self.lease_seconds.or(other.lease_seconds),
+            max_attempts: self.max_attempts.or(other.max_attempts),
+        }
+    }
+
+    /// Fills in the defaults, reads the token file and checks the combination.
+    pub fn resolve(self) -> anyhow::Result<Settings> {
+        let bind = self.bind.unwrap_or_else(|| DEFAULT_BIND.parse().expect("the default address parses"));
+        let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
+        let token = match &self.token_file {
+            None => None,
+            Some(path) => {
+                let text = std::fs::read_to_string(path)
+                    .with_context(|| format!("token file {} cannot be read", path.display()))?;
+                let token = text.trim().to_owned();
+                if token.is_empty() {
+                    bail!("token file {} is empty", path.display());
+                }
+                Some(token)
+            }
+        };
+        let insecure = self.insecure.unwrap_or(false);
+        if token.is_none() && !bind.ip().is_loopback() && !insecure {
+            bail!(
+                "refusing to listen on {bind} without a token: anyone who reaches it could submit and \
+                 cancel jobs. Give --token-file, bind to 127.0.0.1, or pass --insecure"
+            );
+        }
+        let lease_seconds = self.lease_seconds.unwrap_or(DEFAULT_LEASE_SECONDS);
+        if !(lease_seconds.is_finite() && lease_seconds > 0.0) {
+            bail!("lease_seconds must be positive (got {lease_seconds})");
+        }
+        let positive = |name: &str, n: usize| {
+            if n == 0 {
+                bail!("{name} must be at least 1");
+            }
+            Ok(n)
+        };
+        Ok(Settings {
+            bind,
+            db: self.db.unwrap_or_else(|| PathBuf::from(DEFAULT_DB)),
+            workers: positive("workers", self.workers.unwrap_or(DEFAULT_WORKERS))?,
+            threads_per_job: positive("threads_per_job", self.threads_per_job.unwrap_or(cores))?,
+            token,
+            insecure,
+            limits: Limits {
+                max_body_bytes: self.max_body_bytes.unwrap_or(DEFAULT_MAX_BODY_BYTES),
+                max_encounters_per_batch: positive(
+                    "max_encounters_per_batch",
+                    self.max_encounters_per_batch.unwrap_or(DEFAULT_MAX_ENCOUNTERS_PER_BATCH),
+                )?,
+                max_particles_per_job: self.max_particles_per_job.unwrap_or(DEFAULT_MAX_PARTICLES_PER_JOB),
+                max_queue: self.max_queue.unwrap_or(DEFAULT_MAX_QUEUE),
+            },
+            queue: QueueSettings {
+                lease: Duration::from_secs_f64(lease_seconds),
+                max_attempts: self.max_attempts.unwrap_or(DEFAULT_MAX_ATTEMPTS).max(1),
+            },
+        })
+    }
+}

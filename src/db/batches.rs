@@ -1,0 +1,149 @@
+//! The `batches` table, and the submission transaction that writes a batch with its jobs.
+
+use super::jobs::JobStatus;
+use super::{begin_write, now_ms};
+use crate::worker::runner::RunSettings;
+use sqlx::SqlitePool;
+use uuid::Uuid;
+
+/// A batch about to be stored.
+#[derive(Clone, Debug)]
+pub struct NewBatch {
+    pub id: Uuid,
+    pub name: Option<String>,
+    pub campaign: Option<String>,
+    pub run: RunSettings,
+    pub idempotency_key: Option<String>,
+    pub body_sha256: String,
+    pub warnings: Vec<String>,
+}
+
+/// One job of a new batch: queued, or answered at submission with its result.
+#[derive(Clone, Debug)]
+pub struct NewJob {
+    pub id: Uuid,
+    pub encounter_id: String,
+    pub record: serde_json::Value,
+    pub status: JobStatus,
+    pub result: Option<serde_json::Value>,
+}
+
+/// What became of a submission.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Submission {
+    Created,
+    /// The Idempotency-Key was seen before with the same body: this is its batch.
+    Replayed(Uuid),
+    /// The Idempotency-Key was seen before with another body.
+    KeyConflict(Uuid),
+    /// Storing the batch would queue more than the limit allows.
+    QueueFull { queued: i64 },
+}
+
+/// A stored batch.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct BatchRow {
+    pub id: String,
+    pub name: Option<String>,
+    pub campaign: Option<String>,
+    pub run: String,
+    pub warnings: String,
+    pub created_at: i64,
+}
+
+/// Stores the batch and its jobs (and the results of those answered at submission) in one
+/// write transaction, or nothing.
+pub async fn submit(
+    pool: &SqlitePool,
+    batch: &NewBatch,
+    jobs: &[NewJob],
+    max_queue: usize,
+) -> sqlx::Result<Submission> {
+    let mut tx = begin_write(pool).await?;
+    if let Some(key) = &batch.idempotency_key {
+        let seen: Option<(String, Option<String>)> =
+            sqlx::query_as("SELECT id, body_sha256 FROM batches WHERE idempotency_key = ?")
+                .bind(key)
+                .fetch_optional(&mut *tx)
+                .await?;
+        if let Some((id, sha)) = seen {
+            let id = Uuid::parse_str(&id).expect("stored batch ids are UUIDs");
+            return Ok(if sha.as_deref() == Some(batch.body_sha256.as_str()) {
+                Submission::Replayed(id)
+            } else {
+                Submission::KeyConflict(id)
+            });
+        }
+    }
+    let new_queued = jobs.iter().filter(|j| j.status == JobStatus::Queued).count() as i64;
+    if new_queued > 0 {
+        let queued: i64 =
+            sqlx::query_scalar("SELECT count(*) FROM jobs WHERE status = 'queued'").fetch_one(&mut *tx).await?;
+        if queued + new_queued > max_queue as i64 {
+            return Ok(Submission::QueueFull { queued });
+        }
+    }
+    let now = now_ms();
+    sqlx::query(
+        "INSERT INTO batches (id, name, campaign, run, model, idempotency_key, body_sha256, warnings, created_at)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+    )
+    .bind(batch.id.to_string())
+    .bind(&batch.name)
+    .bind(&batch.campaign)
+    .bind(serde_json::to_string(&batch.run).expect("run settings serialise"))
+    .bind(batch.run.model.as_str())
+    .bind(&batch.idempotency_key)
+    .bind(&batch.body_sha256)
+    .bind(serde_json::to_string(&batch.warnings).expect("strings serialise"))
+    .bind(now)
+    .execute(&mut *tx)
+    .await?;
+    for job in jobs {
+        let finished = (job.status != JobStatus::Queued).then_some(now);
+        sqlx::query(
+            "INSERT INTO jobs (id, batch_id, encounter_id, record, status, progress, created_at, finished_at, updated_at)
+             VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        )
+        .bind(job.id.to_string())
+        .bind(batch.id.to_string())
+        .bind(&job.encounter_id)
+        .bind(job.record.to_string())
+        .bind(job.status.as_str())
+        .bind(if finished.is_some() { 1.0 } else { 0.0 })
+        .bind(now)
+        .bind(finished)
+        .bind(now)
+        .execute(&mut *tx)
+        .await?;
+        if let Some(result) = &job.result {
+            sqlx::query("INSERT INTO results (job_id, result, created_at) VALUES (?, ?, ?)")
+                .bind(job.id.to_string())
+                .bind(result.to_string())
+                .bind(now)
+                .execute(&mut *tx)
+                .await?;
+        }
+    }
+    tx.commit().await?;
+    Ok(Submission::Created)
+}
+
+pub async fn get(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Option<BatchRow>> {
+    sqlx::query_as("SELECT id, name, campaign, run, warnings, created_at FROM batches WHERE id = ?")
+        .bind(id.to_string())
+        .fetch_optional(pool)
+        .await
+}
+
+/// Jobs of a batch by status, with the summed progress of each status.
+pub async fn status_counts(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Vec<(String, i64, f64)>> {
+    sqlx::query_as("SELECT status, count(*), total(progress) FROM jobs WHERE batch_id = ? GROUP BY status")
+        .bind(id.to_string())
+        .fetch_all(pool)
+        .await
+}
+
+pub async fn count(pool: &SqlitePool) -> sqlx::Result<i64> {
+    sqlx::query_scalar("SELECT count(*) FROM batches").fetch_one(pool).await
+}

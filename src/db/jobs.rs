@@ -1,0 +1,375 @@
+//! The `jobs` table: the queue. Every write of a worker names the job *and* the attempt it was
+//! claimed under, and only applies while the job is still `running` under that attempt; a
+//! worker that lost its lease (and so its claim) can no longer change the job.
+
+use super::{begin_write, now_ms};
+use serde::{Deserialize, Serialize};
+use sqlx::{QueryBuilder, Sqlite, SqlitePool};
+use std::time::Duration;
+use utoipa::ToSchema;
+use uuid::Uuid;
+
+/// A job's state. `done`, `failed`, `canceled` and `no_contact` are final.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "snake_case")]
+pub enum JobStatus {
+    Queued,
+    Running,
+    Done,
+    Failed,
+    Canceled,
+    NoContact,
+}
+
+impl JobStatus {
+    pub const ALL: [JobStatus; 6] = [
+        JobStatus::Queued,
+        JobStatus::Running,
+        JobStatus::Done,
+        JobStatus::Failed,
+        JobStatus::Canceled,
+        JobStatus::NoContact,
+    ];
+
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobStatus::Queued => "queued",
+            JobStatus::Running => "running",
+            JobStatus::Done => "done",
+            JobStatus::Failed => "failed",
+            JobStatus::Canceled => "canceled",
+            JobStatus::NoContact => "no_contact",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|x| x.as_str() == s)
+    }
+
+    pub fn is_final(self) -> bool {
+        !matches!(self, JobStatus::Queued | JobStatus::Running)
+    }
+}
+
+/// A job as stored (without its record).
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct JobRow {
+    pub seq: i64,
+    pub id: String,
+    pub batch_id: String,
+    pub encounter_id: String,
+    pub status: String,
+    pub progress: f64,
+    pub attempts: i64,
+    pub error: Option<String>,
+    pub created_at: i64,
+    pub started_at: Option<i64>,
+    pub finished_at: Option<i64>,
+    pub updated_at: i64,
+}
+
+impl JobRow {
+    pub fn status(&self) -> JobStatus {
+        JobStatus::parse(&self.status).expect("the schema's CHECK admits only known statuses")
+    }
+}
+
+const COLUMNS: &str =
+    "seq, id, batch_id, encounter_id, status, progress, attempts, error, created_at, started_at, finished_at, updated_at";
+
+/// A job a worker has claimed: its input, and the attempt its writes must carry.
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct Claimed {
+    pub id: String,
+    pub batch_id: String,
+    pub encounter_id: String,
+    pub record: String,
+    pub attempts: i64,
+    pub run: String,
+}
+
+pub async fn get(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Option<JobRow>> {
+    sqlx::query_as(&format!("SELECT {COLUMNS} FROM jobs WHERE id = ?"))
+        .bind(id.to_string())
+        .fetch_optional(pool)
+        .await
+}
+
+/// Filters of a listing; `after` is the job the previous page ended with.
+#[derive(Clone, Debug, Default)]
+pub struct ListFilter {
+    pub batch: Option<Uuid>,
+    pub status: Option<JobStatus>,
+    pub after: Option<Uuid>,
+    pub limit: u32,
+}
+
+/// Jobs in creation order, one more than `limit` so the caller knows whether a page follows.
+/// None when the cursor names no job.
+pub async fn list(pool: &SqlitePool, f: &ListFilter) -> sqlx::Result<Option<Vec<JobRow>>> {
+    let after_seq = match f.after {
+        None => 0,
+        Some(id) => match sqlx::query_scalar::<_, i64>("SELECT seq FROM jobs WHERE id = ?")
+            .bind(id.to_string())
+            .fetch_optional(pool)
+            .await?
+        {
+            Some(seq) => seq,
+            None => return Ok(None),
+        },
+    };
+    let mut q: QueryBuilder<Sqlite> = QueryBuilder::new(format!("SELECT {COLUMNS} FROM jobs WHERE seq > "));
+    q.push_bind(after_seq);
+    if let Some(batch) = f.batch {
+        q.push(" AND batch_id = ").push_bind(batch.to_string());
+    }
+    if let Some(status) = f.status {
+        q.push(" AND status = ").push_bind(status.as_str());
+    }
+    q.push(" ORDER BY seq LIMIT ").push_bind(i64::from(f.limit) + 1);
+    Ok(Some(q.build_query_as().fetch_all(pool).await?))
+}
+
+/// The ids, encounter ids and statuses of a batch's jobs, in creation order.
+pub async fn of_batch(pool: &SqlitePool, batch: Uuid) -> sqlx::Result<Vec<(String, String, String)>> {
+    sqlx::query_as("SELECT id, encounter_id, status FROM jobs WHERE batch_id = ? ORDER BY seq")
+        .bind(batch.to_string())
+        .fetch_all(pool)
+        .await
+}
+
+/// Jobs per status over the whole store.
+pub async fn counts(pool: &SqlitePool) -> sqlx::Result<Vec<(String, i64)>> {
+    sqlx::query_as("SELECT status, count(*) FROM jobs GROUP BY status").fetch_all(pool).await
+}
+
+pub async fn count(pool: &SqlitePool) -> sqlx::Result<i64> {
+    sqlx::query_scalar("SELECT count(*) FROM jobs").fetch_one(pool).await
+}
+
+/// Claims the next queued job, fair across batches: the batch whose last claim is oldest
+/// (a batch never served first, then the oldest batch), and within it the oldest queued job.
+/// So N batches share the workers round-robin, and a new small batch is not stuck behind a
+/// large old one. The job itself changes state in one `UPDATE … RETURNING`; the batch's
+/// `last_claim_at` is stamped in the same transaction.
+pub async fn claim(pool: &SqlitePool, lease: Duration) -> sqlx::Result<Option<Claimed>> {
+    let now = now_ms();
+    let mut tx = begin_write(pool).await?;
+    let claimed: Option<Claimed> = sqlx::query_as(
+        "UPDATE jobs
+         SET status = 'running', attempts = attempts + 1, progress = 0, lease_expires_at = ?1,
+             started_at = coalesce(started_at, ?2), updated_at = ?2
+         WHERE seq = (
+             SELECT j.seq FROM jobs j
+             WHERE j.status = 'queued' AND j.batch_id = (
+                 SELECT b.id FROM batches b
+                 WHERE EXISTS (SELECT 1 FROM jobs q WHERE q.batch_id = b.id AND q.status = 'queued')
+                 ORDER BY b.last_claim_at ASC NULLS FIRST, b.seq ASC LIMIT 1)
+             ORDER BY j.seq LIMIT 1)
+         RETURNING id, batch_id, encounter_id, record, attempts,
+             (SELECT run FROM batches WHERE batches.id = jobs.batch_id) AS run",
+    )
+    .bind(now + lease.as_millis() as i64)
+    .bind(now)
+    .fetch_optional(&mut *tx)
+    .await?;
+    if let Some(c) = &claimed {
+        sqlx::query("UPDATE batches SET last_claim_at = ? WHERE id = ?")
+            .bind(now)
+            .bind(&c.batch_id)
+            .execute(&mut *tx)
+            .await?;
+    }
+    tx.commit().await?;
+    Ok(claimed)
+}
+
+/// The claim a worker's writes carry.
+#[derive(Clone, Debug)]
+pub struct Lease {
+    pub job: String,
+    pub attempt: i64,
+}
+
+/// Writes progress and renews the lease; false when the claim is no longer the job's (it was
+/// cancelled, or its lease expired and it was claimed again).
+pub async fn heartbeat(pool: &SqlitePool, l: &Lease, progress: f64, lease: Duration) -> sqlx::Result<bool> {
+    let now = now_ms();
+    let r = sqlx::query(
+        "UPDATE jobs SET progress = ?, lease_expires_at = ?, updated_at = ?
+         WHERE id = ? AND attempts = ? AND status = 'running'",
+    )
+    .bind(progress.clamp(0.0, 1.0))
+    .bind(now + lease.as_millis() as i64)
+    .bind(now)
+    .bind(&l.job)
+    .bind(l.attempt)
+    .execute(pool)
+    .await?;
+    Ok(r.rows_affected() == 1)
+}
+
+/// Stores the result and marks the job done, in one transaction; false (and nothing stored)
+/// when the claim is stale.
+pub async fn complete(pool: &SqlitePool, l: &Lease, result: &serde_json::Value) -> sqlx::Result<bool> {
+    let now = now_ms();
+    let mut tx = begin_write(pool).await?;
+    let r = sqlx::query(
+        "UPDATE jobs SET status = 'done', progress = 1, lease_expires_at = NULL, finished_at = ?1, updated_at = ?1
+         WHERE id = ?2 AND attempts = ?3 AND status = 'running'",
+    )
+    .bind(now)
+    .bind(&l.job)
+    .bind(l.attempt)
+    .execute(&mut *tx)
+    .await?;
+    if r.rows_affected() != 1 {
+        return Ok(false);
+    }
+    sqlx::query("INSERT INTO results (job_id, result, created_at) VALUES (?, ?, ?)")
+        .bind(&l.job)
+        .bind(result.to_string())
+        .bind(now)
+        .execute(&mut *tx)
+        .await?;
+    tx.commit().await?;
+    Ok(true)
+}
+
+/// Marks the job failed with `reason`; false when the claim is stale.
+pub async fn fail(pool: &SqlitePool, l: &Lease, reason: &str) -> sqlx::Result<bool> {
+    let now = now_ms();
+    let r = sqlx::query(
+        "UPDATE jobs SET status = 'failed', error = ?1, lease_expires_at = NULL, finished_at = ?2, updated_at = ?2
+         WHERE id = ?3 AND attempts = ?4 AND status = 'running'",
+    )
+    .bind(reason)
+    .bind(now)
+    .bind(&l.job)
+    .bind(l.attempt)
+    .execute(pool)
+    .await?;
+    Ok(r.rows_affected() == 1)
+}
+
+/// An attempt that died (a panic): the job goes back to the queue, or fails with `reason`
+/// once it has had `max_attempts`. Returns the new status, None when the claim is stale.
+pub async fn attempt_lost(
+    pool: &SqlitePool,
+    l: &Lease,
+    reason: &str,
+    max_attempts: u32,
+) -> sqlx::Result<Option<JobStatus>> {
+    let now = now_ms();
+    let status: Option<String> = sqlx::query_scalar(
+        "UPDATE jobs SET
+             status = CASE WHEN attempts >= ?1 THEN 'failed' ELSE 'queued' END,
+             error = CASE WHEN attempts >= ?1 THEN ?2 ELSE NULL END,
+             finished_at = CASE WHEN attempts >= ?1 THEN ?3 ELSE NULL END,
+             progress = CASE WHEN attempts >= ?1 THEN progress ELSE 0 END,
+             lease_expires_at = NULL, updated_at = ?3
+         WHERE id = ?4 AND attempts = ?5 AND status = 'running'
+         RETURNING status",
+    )
+    .bind(i64::from(max_attempts))
+    .bind(format!("{reason} (in each of {max_attempts} attempts)"))
+    .bind(now)
+    .bind(&l.job)
+    .bind(l.attempt)
+    .fetch_optional(pool)
+    .await?;
+    Ok(status.as_deref().and_then(JobStatus::parse))
+}
+
+/// Puts a running job back in the queue (a graceful shutdown); false when the claim is stale.
+pub async fn requeue(pool: &SqlitePool, l: &Lease) -> sqlx::Result<bool> {
+    let r = sqlx::query(
+        "UPDATE jobs SET status = 'queued', progress = 0, lease_expires_at = NULL, updated_at = ?
+         WHERE id = ? AND attempts = ? AND status = 'running'",
+    )
+    .bind(now_ms())
+    .bind(&l.job)
+    .bind(l.attempt)
+    .execute(pool)
+    .await?;
+    Ok(r.rows_affected() == 1)
+}
+
+/// Jobs whose lease ran out (their worker died or stalled): back to the queue, or failed once
+/// they have had `max_attempts`. Returns (id, new status, attempts) of each.
+pub async fn requeue_expired(pool: &SqlitePool, max_attempts: u32) -> sqlx::Result<Vec<(String, String, i64)>> {
+    let now = now_ms();
+    sqlx::query_as(
+        "UPDATE jobs SET
+             status = CASE WHEN attempts >= ?1 THEN 'failed' ELSE 'queued' END,
+             error = CASE WHEN attempts >= ?1
+                 THEN 'the worker stopped renewing its lease in each of ' || attempts || ' attempts (it died or stalled)'
+                 ELSE NULL END,
+             finished_at = CASE WHEN attempts >= ?1 THEN ?2 ELSE NULL END,
+             progress = CASE WHEN attempts >= ?1 THEN progress ELSE 0 END,
+             lease_expires_at = NULL, updated_at = ?2
+         WHERE status = 'running' AND lease_expires_at < ?2
+         RETURNING id, status, attempts",
+    )
+    .bind(i64::from(max_attempts))
+    .bind(now)
+    .fetch_all(pool)
+    .await
+}
+
+/// What a cancel request found.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Cancel {
+    /// It was queued or running, and is now canceled.
+    Canceled { was: JobStatus },
+    Finished(JobStatus),
+    NotFound,
+}
+
+pub async fn cancel(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Cancel> {
+    let mut tx = begin_write(pool).await?;
+    let status: Option<String> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?")
+        .bind(id.to_string())
+        .fetch_optional(&mut *tx)
+        .await?;
+    let Some(status) = status.as_deref().and_then(JobStatus::parse) else {
+        return Ok(Cancel::NotFound);
+    };
+    if status.is_final() {
+        return Ok(Cancel::Finished(status));
+    }
+    let now = now_ms();
+    sqlx::query(
+        "UPDATE jobs SET status = 'canceled', lease_expires_at = NULL, finished_at = ?1, updated_at = ?1 WHERE id = ?2",
+    )
+    .bind(now)
+    .bind(id.to_string())
+    .execute(&mut *tx)
+    .await?;
+    tx.commit().await?;
+    Ok(Cancel::Canceled { was: status })
+}
+
+/// Cancels every queued or running job of a batch; returns (id, previous status) of each.
+pub async fn cancel_batch(pool: &SqlitePool, batch: Uuid) -> sqlx::Result<Vec<(String, JobStatus)>> {
+    let mut tx = begin_write(pool).await?;
+    let open: Vec<(String, String)> =
+        sqlx::query_as("SELECT id, status FROM jobs WHERE batch_id = ? AND status IN ('queued', 'running')")
+            .bind(batch.to_string())
+            .fetch_all(&mut *tx)
+            .await?;
+    let now = now_ms();
+    sqlx::query(
+        "UPDATE jobs SET status = 'canceled', lease_expires_at = NULL, finished_at = ?1, updated_at = ?1
+         WHERE batch_id = ?2 AND status IN ('queued', 'running')",
+    )
+    .bind(now)
+    .bind(batch.to_string())
+    .execute(&mut *tx)
+    .await?;
+    tx.commit().await?;
+    Ok(open
+        .into_iter()
+        .map(|(id, s)| (id, JobStatus::parse(&s).expect("the schema's CHECK admits only known statuses")))
+        .collect())
+}

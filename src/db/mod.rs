@@ -1,0 +1,62 @@
+//! The SQLite store: one module per table. Queries are checked at run time (no database is
+//! needed to build); the schema lives in `migrations/`, applied at start-up.
+
+pub mod batches;
+pub mod jobs;
+pub mod results;
+
+use sqlx::sqlite::{SqliteConnectOptions, SqliteJournalMode, SqlitePoolOptions, SqliteSynchronous};
+use sqlx::{Sqlite, SqlitePool, Transaction};
+use std::path::Path;
+use std::time::{Duration, SystemTime, UNIX_EPOCH};
+
+/// How long a connection waits for another's write lock before giving up: writes are short
+/// (one claim, one progress row, one batch), so five seconds means something is wrong.
+pub const BUSY_TIMEOUT: Duration = Duration::from_secs(5);
+
+/// Opens (creating if missing) the database file with WAL (readers never block the writer),
+/// `synchronous=NORMAL` (durable at every checkpoint, no fsync per commit, safe under WAL),
+/// foreign keys and a busy timeout, and applies the migrations.
+pub async fn open(path: &Path) -> anyhow::Result<SqlitePool> {
+    let options = SqliteConnectOptions::new()
+        .filename(path)
+        .create_if_missing(true)
+        .journal_mode(SqliteJournalMode::Wal)
+        .synchronous(SqliteSynchronous::Normal)
+        .foreign_keys(true)
+        .busy_timeout(BUSY_TIMEOUT);
+    let pool = SqlitePoolOptions::new().max_connections(8).connect_with(options).await?;
+    sqlx::migrate!("./migrations").run(&pool).await?;
+    Ok(pool)
+}
+
+/// A write transaction that takes the write lock at once (`BEGIN IMMEDIATE`), so a
+/// read-then-write transaction never fails to upgrade its lock halfway.
+pub async fn begin_write(pool: &SqlitePool) -> sqlx::Result<Transaction<'static, Sqlite>> {
+    pool.begin_with("BEGIN IMMEDIATE").await
+}
+
+/// Milliseconds since the Unix epoch: the unit of every stored time.
+pub fn now_ms() -> i64 {
+    SystemTime::now().duration_since(UNIX_EPOCH).map_or(0, |d| d.as_millis() as i64)
+}
+
+/// The connection settings as SQLite reports them, for the start-up log and the tests.
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize, utoipa::ToSchema)]
+pub struct Pragmas {
+    pub journal_mode: String,
+    /// 1 = NORMAL.
+    pub synchronous: i64,
+    pub foreign_keys: i64,
+    pub busy_timeout: i64,
+}
+
+pub async fn pragmas(pool: &SqlitePool) -> sqlx::Result<Pragmas> {
+    let mut c = pool.acquire().await?;
+    Ok(Pragmas {
+        journal_mode: sqlx::query_scalar("PRAGMA journal_mode").fetch_one(&mut *c).await?,
+        synchronous: sqlx::query_scalar("PRAGMA synchronous").fetch_one(&mut *c).await?,
+        foreign_keys: sqlx::query_scalar("PRAGMA foreign_keys").fetch_one(&mut *c).await?,
+        busy_timeout: sqlx::query_scalar("PRAGMA busy_timeout").fetch_one(&mut *c).await?,
+    })
+}

@@ -1,0 +1,102 @@
+//! Logs and metrics. Logs go to stderr through `tracing` (filter: `COLLIDE_LOG`, else
+//! `RUST_LOG`, else `info`); there is a line per request and one per job state change, with
+//! the job id. `/metrics` renders [`Metrics`] and the store's counts in Prometheus text.
+
+use axum::extract::{MatchedPath, Request};
+use axum::middleware::Next;
+use axum::response::Response;
+use std::fmt::Write;
+use std::sync::Mutex;
+use std::time::Instant;
+use tracing_subscriber::EnvFilter;
+
+/// Installs the global subscriber (once; later calls are ignored, which tests rely on).
+pub fn init() {
+    let filter = std::env::var("COLLIDE_LOG")
+        .ok()
+        .and_then(|f| EnvFilter::try_new(f).ok())
+        .or_else(|| EnvFilter::try_from_default_env().ok())
+        .unwrap_or_else(|| EnvFilter::new("info,sqlx=warn"));
+    let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .with_ansi(ansi)
+        .try_init();
+}
+
+/// One log line per request: method, route (not the raw path, which holds ids only as the
+/// route's parameters), status and latency.
+pub async fn log_request(req: Request, next: Next) -> Response {
+    let method = req.method().clone();
+    let uri = req.uri().path().to_owned();
+    let route = req.extensions().get::<MatchedPath>().map(|m| m.as_str().to_owned());
+    let started = Instant::now();
+    let response = next.run(req).await;
+    tracing::info!(
+        %method,
+        path = %uri,
+        route = route.as_deref().unwrap_or("-"),
+        status = response.status().as_u16(),
+        ms = started.elapsed().as_secs_f64() * 1e3,
+        "request"
+    );
+    response
+}
+
+/// Upper bounds (s) of the job-duration histogram: a second to eight hours, as runs range from
+/// stand-in seconds to full-resolution SPH.
+pub const DURATION_BUCKETS: [f64; 14] =
+    [1.0, 5.0, 15.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1800.0, 3600.0, 7200.0, 14400.0, 21600.0, 28800.0];
+
+/// The job durations this process observed (jobs that ended done or failed).
+#[derive(Debug, Default)]
+pub struct Metrics {
+    durations: Mutex<Histogram>,
+}
+
+#[derive(Debug, Default)]
+struct Histogram {
+    counts: [u64; DURATION_BUCKETS.len()],
+    count: u64,
+    sum: f64,
+}
+
+impl Metrics {
+    pub fn observe_job(&self, seconds: f64) {
+        let mut h = self.durations.lock().expect("no code panics holding this lock");
+        for (k, upper) in DURATION_BUCKETS.iter().enumerate() {
+            if seconds <= *upper {
+                h.counts[k] += 1;
+            }
+        }
+        h.count += 1;
+        h.sum += seconds;
+    }
+
+    /// The Prometheus text for the store's job counts by status and the duration histogram.
+    pub fn render(&self, counts: &[(String, i64)]) -> String {
+        let of = |s: &str| counts.iter().find(|(k, _)| k == s).map_or(0, |(_, n)| *n);
+        let mut out = String::new();
+        let mut gauge = |name: &str, help: &str, value: i64| {
+            let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} gauge\n{name} {value}");
+        };
+        gauge("collide_queue_depth", "Jobs waiting for a worker.", of("queued"));
+        gauge("collide_jobs_running", "Jobs running now.", of("running"));
+        gauge("collide_jobs_done", "Jobs done (stored).", of("done"));
+        gauge("collide_jobs_failed", "Jobs failed (stored).", of("failed"));
+        gauge("collide_jobs_canceled", "Jobs canceled (stored).", of("canceled"));
+        gauge("collide_jobs_no_contact", "Records answered as misses (stored).", of("no_contact"));
+        let h = self.durations.lock().expect("no code panics holding this lock");
+        let name = "collide_job_duration_seconds";
+        let _ = writeln!(out, "# HELP {name} Wall time of jobs that ended done or failed in this process.");
+        let _ = writeln!(out, "# TYPE {name} histogram");
+        for (k, upper) in DURATION_BUCKETS.iter().enumerate() {
+            let _ = writeln!(out, "{name}_bucket{{le=\"{upper}\"}} {}", h.counts[k]);
+        }
+        let _ = writeln!(out, "{name}_bucket{{le=\"+Inf\"}} {}", h.count);
+        let _ = writeln!(out, "{name}_sum {}", h.sum);
+        let _ = writeln!(out, "{name}_count {}", h.count);
+        out
+    }
+}

@@ -1,0 +1,110 @@
+//! The workers: N tasks that each claim one job at a time and run it on their own rayon pool
+//! (the run itself happens on `spawn_blocking`, never on the async runtime's threads), plus a
+//! reaper that puts jobs with expired leases back in the queue.
+
+pub mod cancel;
+mod run;
+pub mod runner;
+pub mod stand_in;
+
+use crate::config::QueueSettings;
+use crate::telemetry::Metrics;
+use cancel::Controls;
+use runner::JobRunner;
+use sqlx::SqlitePool;
+use std::sync::Arc;
+use std::time::Duration;
+use tokio::sync::{watch, Notify};
+use tokio::task::JoinHandle;
+
+/// An idle worker looks at the queue this often even without a wake-up (another process may
+/// have queued or requeued a job).
+const IDLE_POLL: Duration = Duration::from_millis(500);
+/// After a database error a worker waits this long before trying again.
+const ERROR_BACKOFF: Duration = Duration::from_secs(1);
+
+/// What every worker shares.
+pub struct WorkerContext {
+    pub pool: SqlitePool,
+    pub runner: Arc<dyn JobRunner>,
+    pub controls: Arc<Controls>,
+    pub metrics: Arc<Metrics>,
+    pub queue: QueueSettings,
+    pub threads_per_job: usize,
+    /// Notified when jobs are queued, so an idle worker starts at once.
+    pub wake: Arc<Notify>,
+}
+
+/// The running workers and reaper.
+pub struct Workers {
+    handles: Vec<JoinHandle<()>>,
+    shutdown: watch::Sender<bool>,
+}
+
+impl Workers {
+    /// Starts `n` workers, each with a rayon pool of `ctx.threads_per_job` threads, and the
+    /// reaper (which also requeues, at once, the jobs a crashed predecessor left behind once
+    /// their leases expire).
+    pub fn spawn(ctx: Arc<WorkerContext>, n: usize) -> anyhow::Result<Self> {
+        let (shutdown, rx) = watch::channel(false);
+        let mut handles = Vec::with_capacity(n + 1);
+        for index in 0..n {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(ctx.threads_per_job)
+                .thread_name(move |t| format!("job-{index}-{t}"))
+                .build()?;
+            handles.push(tokio::spawn(work(index, ctx.clone(), Arc::new(pool), rx.clone())));
+        }
+        handles.push(tokio::spawn(reap(ctx, rx)));
+        Ok(Self { handles, shutdown })
+    }
+
+    /// Stops claiming, stops the running jobs and puts them back in the queue, and waits for
+    /// every worker to finish.
+    pub async fn shutdown(self) {
+        let _ = self.shutdown.send(true);
+        for h in self.handles {
+            let _ = h.await;
+        }
+    }
+}
+
+async fn work(index: usize, ctx: Arc<WorkerContext>, pool: Arc<rayon::ThreadPool>, mut shutdown: watch::Receiver<bool>) {
+    while !*shutdown.borrow() {
+        match crate::db::jobs::claim(&ctx.pool, ctx.queue.lease).await {
+            Ok(Some(job)) => run::run_job(&ctx, &pool, index, job, &mut shutdown).await,
+            Ok(None) => {
+                tokio::select! {
+                    _ = ctx.wake.notified() => {}
+                    _ = tokio::time::sleep(IDLE_POLL) => {}
+                    _ = shutdown.changed() => {}
+                }
+            }
+            Err(e) => {
+                tracing::error!(worker = index, error = %e, "claiming a job failed");
+                tokio::time::sleep(ERROR_BACKOFF).await;
+            }
+        }
+    }
+}
+
+async fn reap(ctx: Arc<WorkerContext>, mut shutdown: watch::Receiver<bool>) {
+    let mut tick = tokio::time::interval(ctx.queue.heartbeat());
+    while !*shutdown.borrow() {
+        tokio::select! {
+            _ = tick.tick() => {}
+            _ = shutdown.changed() => break,
+        }
+        match crate::db::jobs::requeue_expired(&ctx.pool, ctx.queue.max_attempts).await {
+            Ok(jobs) => {
+                for (job_id, status, attempts) in &jobs {
+                    tracing::warn!(job_id = %job_id, status = %status, attempts, "lease expired");
+                }
+                if !jobs.is_empty() {
+                    ctx.wake.notify_waiters();
+                }
+            }
+            Err(e) => tracing::error!(error = %e, "requeueing expired leases failed"),
+        }
+    }
+}

@@ -1,0 +1,146 @@
+//! The seam between the service and the science: everything the service knows about a record
+//! and a run goes through [`JobRunner`]. The service stores, queues, leases and reports; the
+//! runner checks records, answers what needs no run, and runs.
+//!
+//! Until the coupling of issue 5 (`impact::encounter`, `impact::geometry`) lands, the server
+//! runs [`super::stand_in::StandInRunner`]; the real runner implements this same trait.
+
+use impact::statistics::OutcomeClass;
+use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
+use utoipa::ToSchema;
+use uuid::Uuid;
+
+/// How a record is answered: a full SPH run, or the scaling law at submission.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Model {
+    #[default]
+    Sph,
+    ScalingLaw,
+}
+
+impl Model {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Model::Sph => "sph",
+            Model::ScalingLaw => "scaling-law",
+        }
+    }
+}
+
+/// The `run` settings of a batch, shared by all its jobs.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+#[serde(deny_unknown_fields, default)]
+pub struct RunSettings {
+    /// SPH particles for the pair (split between the bodies by the runner).
+    pub particles: u64,
+    pub model: Model,
+    /// The run's end time in units of the collision's crossing time.
+    pub end_time_factor: f64,
+}
+
+impl Default for RunSettings {
+    /// A few thousand particles: enough for the largest remnant and the water bins, small
+    /// enough that a batch of hundreds finishes on one machine.
+    fn default() -> Self {
+        Self { particles: 5000, model: Model::Sph, end_time_factor: 1.0 }
+    }
+}
+
+/// A record that passed [`JobRunner::validate`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct ValidatedRecord {
+    /// The record's own id, where it has one.
+    pub id: Option<String>,
+    /// An id made from the record's time and pair, for records without one (the service makes
+    /// it unique within the batch).
+    pub derived_id: String,
+    /// The record as stored and later handed to [`JobRunner::run`]; identical records give
+    /// identical values (so duplicates are found by comparing them).
+    pub record: serde_json::Value,
+}
+
+/// One problem with one record: `path` is a JSON pointer inside the record.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+pub struct RecordError {
+    pub index: usize,
+    pub path: String,
+    pub reason: String,
+}
+
+/// What a record gets without a queued run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Evaluation {
+    /// The bodies miss: stored as `no_contact`, with this result.
+    NoContact(serde_json::Value),
+    /// Answered now (the scaling law): stored as `done`, with this result.
+    Answered(serde_json::Value),
+    /// Needs a run on a worker.
+    NeedsRun,
+}
+
+/// A claimed job, as the runner sees it.
+#[derive(Clone, Debug)]
+pub struct JobInput {
+    pub job_id: Uuid,
+    pub encounter_id: String,
+    /// [`ValidatedRecord::record`] as stored.
+    pub record: serde_json::Value,
+    pub run: RunSettings,
+    /// The threads of the rayon pool the run is executing on.
+    pub threads: usize,
+}
+
+/// Why a run ended without a result.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum JobFailure {
+    /// The progress callback asked to stop; the service decides what the job becomes.
+    Stopped,
+    /// The run cannot succeed (a numerical failure, a state the physics rejects): final, with
+    /// a reason for the user. A panic is different: the service retries it up to
+    /// `max_attempts`, since it may come from the machine rather than the record.
+    Failed(String),
+}
+
+/// The fields of a result's `summary` that `/v1/statistics` aggregates. Every result of a
+/// `done` job carries one at `/summary`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, ToSchema)]
+pub struct ResultSummary {
+    #[schema(value_type = String, example = "merger")]
+    pub outcome_class: OutcomeClass,
+    /// Impact speed at contact over the mutual escape speed.
+    pub v_over_v_esc: f64,
+    /// Impact angle at contact, 0° head-on.
+    pub impact_angle_deg: f64,
+    /// Water in the largest remnant over the water of both bodies; None without water.
+    pub water_retention: Option<f64>,
+    /// Measured M_lr/M_tot.
+    pub largest_fraction: f64,
+    /// Q_R/Q'*_RD of Leinhardt & Stewart (2012), where a prediction exists.
+    pub q_r_over_q_star_rd: Option<f64>,
+    /// LS12's predicted M_lr/M_tot.
+    pub ls12_largest_fraction: Option<f64>,
+    /// Fragments at the end of the run.
+    pub fragments: u64,
+}
+
+/// The science behind the service. Implementations are called from worker threads (never
+/// from the async runtime), so every method may do CPU work.
+pub trait JobRunner: Send + Sync + 'static {
+    /// Checks every record of a batch and reports every problem, or none.
+    fn validate(&self, records: &[serde_json::Value]) -> Result<Vec<ValidatedRecord>, Vec<RecordError>>;
+
+    /// Answers a record without a queued run where possible: a miss always, and every record
+    /// under [`Model::ScalingLaw`].
+    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Evaluation;
+
+    /// Runs one job on the calling thread's rayon pool. `progress` takes the fraction done
+    /// (0–1) and answers [`ControlFlow::Break`] when the run must stop; call it every step.
+    /// The result carries a [`ResultSummary`] at `/summary`.
+    fn run(
+        &self,
+        job: &JobInput,
+        progress: &dyn Fn(f64) -> ControlFlow<()>,
+    ) -> Result<serde_json::Value, JobFailure>;
+}

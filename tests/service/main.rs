@@ -1,0 +1,14 @@
+//! The HTTP job service against a real server: the built binary as a child process on
+//! 127.0.0.1:0, a temporary SQLite file, and a real HTTP client. Jobs run on the stand-in
+//! runner (src/worker/stand_in.rs), whose run time scales with `run.particles` (about a second
+//! per 1000 particles and thread).
+
+mod auth;
+mod cancel;
+mod invalid_input;
+mod load;
+mod poison;
+mod queue;
+mod recovery;
+mod round_trip;
+mod support;

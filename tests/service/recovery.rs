@@ -1,0 +1,104 @@
+//! Never lost, never run twice: a SIGKILLed server's running jobs are requeued once their
+//! leases expire, and a SIGTERMed server puts them back in the queue itself.
+
+use crate::support::*;
+use serde_json::json;
+use std::collections::HashSet;
+use std::time::{Duration, Instant};
+
+async fn running_in_file(db: &std::path::Path) -> HashSet<String> {
+    let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db)).await.unwrap();
+    let ids: Vec<String> =
+        sqlx::query_scalar("SELECT id FROM jobs WHERE status = 'running'").fetch_all(&pool).await.unwrap();
+    pool.close().await;
+    ids.into_iter().collect()
+}
+
+async fn results_per_job(db: &std::path::Path) -> Vec<(String, i64)> {
+    let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db)).await.unwrap();
+    let rows = sqlx::query_as("SELECT j.id, count(r.job_id) FROM jobs j LEFT JOIN results r ON r.job_id = j.id GROUP BY j.id")
+        .fetch_all(&pool)
+        .await
+        .unwrap();
+    pool.close().await;
+    rows
+}
+
+#[tokio::test]
+async fn after_a_sigkill_every_job_finishes_once_and_only_the_running_ones_ran_twice() {
+    let dir = scratch();
+    let db = db_path(&dir);
+    let args = ["--workers", "2", "--threads-per-job", "1", "--lease-seconds", "2"];
+    let mut server = Server::start(&db, &args);
+    let c = client();
+    let records: Vec<_> = (0..5).map(record).collect();
+    let (status, created) = post_batch(&c, &server, &json!({"encounters": records, "run": {"particles": 1500}})).await;
+    assert_eq!(status, 202);
+    let ids = job_ids(&created);
+    wait_for(Duration::from_secs(10), "two jobs under way", || async {
+        let page = get_json(&c, &server.url("/v1/jobs?status=running")).await;
+        let under_way = page["jobs"].as_array().unwrap().iter().filter(|j| j["progress"].as_f64().unwrap() > 0.0).count();
+        (under_way == 2).then_some(())
+    })
+    .await;
+    server.kill();
+    let running = running_in_file(&db).await;
+    assert_eq!(running.len(), 2, "two jobs were running at the kill");
+
+    let restarted = Instant::now();
+    let server = Server::start(&db, &args);
+    wait_for(Duration::from_secs(40), "every job done after the restart", || async {
+        let page = get_json(&c, &server.url("/v1/jobs?status=done")).await;
+        (page["jobs"].as_array().unwrap().len() == ids.len()).then_some(())
+    })
+    .await;
+    println!(
+        "crash recovery: {} jobs, {} running at SIGKILL, all done {:.2} s after the restart (lease 2 s)",
+        ids.len(),
+        running.len(),
+        restarted.elapsed().as_secs_f64()
+    );
+    for id in &ids {
+        let j = job(&c, &server, id).await;
+        let want = if running.contains(id) { 2 } else { 1 };
+        assert_eq!(j["attempts"], want, "job {id}: {j}");
+        let r = c.get(server.url(&format!("/v1/jobs/{id}/result"))).send().await.unwrap();
+        assert_eq!(r.status(), 200);
+    }
+    drop(server);
+    let per_job = results_per_job(&db).await;
+    assert_eq!(per_job.len(), ids.len());
+    assert!(per_job.iter().all(|(_, n)| *n == 1), "exactly one result per job: {per_job:?}");
+}
+
+#[tokio::test]
+async fn sigterm_puts_running_jobs_back_in_the_queue_and_they_finish_after_a_restart() {
+    let dir = scratch();
+    let db = db_path(&dir);
+    // A long lease: only the graceful requeue, not an expiry, can explain a quick restart.
+    let args = ["--workers", "1", "--threads-per-job", "1", "--lease-seconds", "60"];
+    let mut server = Server::start(&db, &args);
+    let c = client();
+    let (_, created) =
+        post_batch(&c, &server, &json!({"encounters": [record(0), record(1)], "run": {"particles": 3000}})).await;
+    let ids = job_ids(&created);
+    wait_for(Duration::from_secs(10), "the first job under way", || async {
+        (job(&c, &server, &ids[0]).await["progress"].as_f64().unwrap() > 0.0).then_some(())
+    })
+    .await;
+    let status = server.terminate(Duration::from_secs(10));
+    assert!(status.success(), "a graceful exit: {status:?}");
+    assert!(running_in_file(&db).await.is_empty(), "nothing left running");
+
+    let restarted = Instant::now();
+    let server = Server::start(&db, &args);
+    for id in &ids {
+        wait_for(Duration::from_secs(20), "the job done after the restart", || async {
+            (status_of(&c, &server, id).await == "done").then_some(())
+        })
+        .await;
+    }
+    assert!(restarted.elapsed() < Duration::from_secs(30), "no lease had to expire");
+    assert_eq!(job(&c, &server, &ids[0]).await["attempts"], 2, "run once before, once after");
+    assert_eq!(job(&c, &server, &ids[1]).await["attempts"], 1);
+}
