@@ -14,11 +14,14 @@ CREATE TABLE batches (
     body_sha256     TEXT,
     warnings        TEXT NOT NULL,
     created_at      INTEGER NOT NULL,
-    -- When a worker last claimed one of its jobs: the claim serves the batch waiting longest.
-    last_claim_at   INTEGER
+    -- The number of the last claim that took one of its jobs (claims are numbered 1, 2, …
+    -- across batches): the claim serves the batch whose turn is longest past.
+    last_claim      INTEGER
 );
 
 CREATE INDEX batches_by_campaign ON batches (campaign);
+-- The claim: the batch whose turn is longest past, and the next turn number.
+CREATE INDEX batches_by_turn ON batches (last_claim, seq);
 
 CREATE TABLE jobs (
     seq              INTEGER PRIMARY KEY AUTOINCREMENT,

@@ -47,12 +47,15 @@ pub struct QueueSettings {
 }
 
 impl QueueSettings {
-    /// Progress is written, and so the lease renewed, five times per lease: a worker must miss
-    /// four writes in a row before its job is taken away.
+    /// Progress is written, and so the lease renewed, every 2 s (users watch it), and at least
+    /// five times per lease: a worker must miss four writes in a row to lose its job.
     pub fn heartbeat(&self) -> Duration {
-        self.lease / 5
+        (self.lease / 5).min(MAX_HEARTBEAT)
     }
 }
+
+/// The longest time between two progress writes of a running job.
+pub const MAX_HEARTBEAT: Duration = Duration::from_secs(2);
 
 /// The defaults; `threads_per_job` takes every core, as one SPH run uses them all well.
 pub const DEFAULT_BIND: &str = "127.0.0.1:8080";

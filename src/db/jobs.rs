@@ -147,11 +147,12 @@ pub async fn count(pool: &SqlitePool) -> sqlx::Result<i64> {
     sqlx::query_scalar("SELECT count(*) FROM jobs").fetch_one(pool).await
 }
 
-/// Claims the next queued job, fair across batches: the batch whose last claim is oldest
-/// (a batch never served first, then the oldest batch), and within it the oldest queued job.
+/// Claims the next queued job, fair across batches: the batch whose last turn is longest past
+/// (batches never served first, oldest of them first), and within it the oldest queued job.
 /// So N batches share the workers round-robin, and a new small batch is not stuck behind a
-/// large old one. The job itself changes state in one `UPDATE … RETURNING`; the batch's
-/// `last_claim_at` is stamped in the same transaction.
+/// large old one. The job itself changes state in one `UPDATE … RETURNING`; the batch's turn
+/// (a claim counter, not a clock, so claims in the same millisecond still rotate) is stamped in
+/// the same transaction.
 pub async fn claim(pool: &SqlitePool, lease: Duration) -> sqlx::Result<Option<Claimed>> {
     let now = now_ms();
     let mut tx = begin_write(pool).await?;
@@ -164,7 +165,7 @@ pub async fn claim(pool: &SqlitePool, lease: Duration) -> sqlx::Result<Option<Cl
              WHERE j.status = 'queued' AND j.batch_id = (
                  SELECT b.id FROM batches b
                  WHERE EXISTS (SELECT 1 FROM jobs q WHERE q.batch_id = b.id AND q.status = 'queued')
-                 ORDER BY b.last_claim_at ASC NULLS FIRST, b.seq ASC LIMIT 1)
+                 ORDER BY b.last_claim ASC NULLS FIRST, b.seq ASC LIMIT 1)
              ORDER BY j.seq LIMIT 1)
          RETURNING id, batch_id, encounter_id, record, attempts,
              (SELECT run FROM batches WHERE batches.id = jobs.batch_id) AS run",
@@ -174,8 +175,7 @@ pub async fn claim(pool: &SqlitePool, lease: Duration) -> sqlx::Result<Option<Cl
     .fetch_optional(&mut *tx)
     .await?;
     if let Some(c) = &claimed {
-        sqlx::query("UPDATE batches SET last_claim_at = ? WHERE id = ?")
-            .bind(now)
+        sqlx::query("UPDATE batches SET last_claim = (SELECT coalesce(max(last_claim), 0) + 1 FROM batches) WHERE id = ?")
             .bind(&c.batch_id)
             .execute(&mut *tx)
             .await?;

@@ -41,7 +41,7 @@ async fn claims_take_turns_between_batches_oldest_first() {
     while let Some(c) = jobs::claim(&pool, Duration::from_secs(60)).await.unwrap() {
         order.push(c.id);
     }
-    assert_eq!(order, [&a[0], &b[0], &a[1], &b[1], &a[2]]);
+    assert_eq!(order, [a[0].clone(), b[0].clone(), a[1].clone(), b[1].clone(), a[2].clone()]);
 }
 
 #[tokio::test]

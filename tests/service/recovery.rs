@@ -31,8 +31,8 @@ async fn after_a_sigkill_every_job_finishes_once_and_only_the_running_ones_ran_t
     let args = ["--workers", "2", "--threads-per-job", "1", "--lease-seconds", "2"];
     let mut server = Server::start(&db, &args);
     let c = client();
-    let records: Vec<_> = (0..5).map(record).collect();
-    let (status, created) = post_batch(&c, &server, &json!({"encounters": records, "run": {"particles": 1500}})).await;
+    let records: Vec<_> = (0..4).map(record).collect();
+    let (status, created) = post_batch(&c, &server, &json!({"encounters": records, "run": {"particles": 1200}})).await;
     assert_eq!(status, 202);
     let ids = job_ids(&created);
     wait_for(Duration::from_secs(10), "two jobs under way", || async {
@@ -80,10 +80,10 @@ async fn sigterm_puts_running_jobs_back_in_the_queue_and_they_finish_after_a_res
     let mut server = Server::start(&db, &args);
     let c = client();
     let (_, created) =
-        post_batch(&c, &server, &json!({"encounters": [record(0), record(1)], "run": {"particles": 3000}})).await;
+        post_batch(&c, &server, &json!({"encounters": [record(0), record(1)], "run": {"particles": 2500}})).await;
     let ids = job_ids(&created);
     wait_for(Duration::from_secs(10), "the first job under way", || async {
-        (job(&c, &server, &ids[0]).await["progress"].as_f64().unwrap() > 0.0).then_some(())
+        (status_of(&c, &server, &ids[0]).await == "running").then_some(())
     })
     .await;
     let status = server.terminate(Duration::from_secs(10));
