@@ -91,7 +91,8 @@ pub struct Partial {
 impl Partial {
     /// Reads a TOML settings file with the same keys as the flags (snake_case).
     pub fn from_file(path: &Path) -> anyhow::Result<Self> {
-        let text = std::fs::read_to_string(path).with_context(|| format!("config file {}", path.display()))?;
+        let text =
+            std::fs::read_to_string(path).with_context(|| format!("config file {}", path.display()))?;
         toml::from_str(&text).with_context(|| format!("config file {}", path.display()))
     }
 
@@ -167,5 +168,43 @@ impl Partial {
                 max_attempts: self.max_attempts.unwrap_or(DEFAULT_MAX_ATTEMPTS).max(1),
             },
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn flags_win_over_the_file_and_the_file_over_the_defaults() {
+        let dir = std::env::temp_dir().join(format!("collide-config-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("serve.toml");
+        std::fs::write(&file, "workers = 3\nmax_queue = 7\nlease_seconds = 4.5\n").unwrap();
+        let flags = Partial { workers: Some(2), ..Partial::default() };
+        let s = flags.or(Partial::from_file(&file).unwrap()).resolve().unwrap();
+        assert_eq!(s.workers, 2);
+        assert_eq!(s.limits.max_queue, 7);
+        assert_eq!(s.queue.lease, Duration::from_secs_f64(4.5));
+        assert_eq!(s.limits.max_body_bytes, DEFAULT_MAX_BODY_BYTES);
+        assert_eq!(s.bind.to_string(), DEFAULT_BIND);
+        std::fs::write(&file, "wokers = 3\n").unwrap();
+        assert!(format!("{:#}", Partial::from_file(&file).unwrap_err()).contains("unknown field"));
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn an_open_address_needs_a_token_or_insecure() {
+        let open = Partial { bind: Some("0.0.0.0:8080".parse().unwrap()), ..Partial::default() };
+        assert!(format!("{:#}", open.clone().resolve().unwrap_err()).contains("--insecure"));
+        let insecure = Partial { insecure: Some(true), ..open };
+        assert!(insecure.resolve().unwrap().insecure);
+    }
+
+    #[test]
+    fn progress_is_written_at_least_every_two_seconds_and_five_times_a_lease() {
+        let q = |s: f64| QueueSettings { lease: Duration::from_secs_f64(s), max_attempts: 3 }.heartbeat();
+        assert_eq!(q(60.0), MAX_HEARTBEAT);
+        assert_eq!(q(2.0), Duration::from_millis(400));
     }
 }

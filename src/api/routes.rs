@@ -105,7 +105,11 @@ fn check_run(run: &RunSettings, max_particles: u64) -> Result<(), ApiError> {
     Ok(())
 }
 
-async fn batch_answer(state: &AppState, batch_id: Uuid, warnings: Vec<String>) -> Result<BatchCreated, ApiError> {
+async fn batch_answer(
+    state: &AppState,
+    batch_id: Uuid,
+    warnings: Vec<String>,
+) -> Result<BatchCreated, ApiError> {
     let jobs = jobs::of_batch(&state.pool, batch_id)
         .await?
         .into_iter()
@@ -217,8 +221,12 @@ pub async fn create_batch(
 #[utoipa::path(get, path = "/v1/batches/{id}", tag = "batches",
     params(("id" = Uuid, Path, description = "Batch id")),
     responses((status = 200, body = BatchView), (status = 404, body = ErrorBody)))]
-pub async fn get_batch(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Json<BatchView>, ApiError> {
-    let b = batches::get(&state.pool, id).await?.ok_or_else(|| ApiError::NotFound(format!("no batch {id}")))?;
+pub async fn get_batch(
+    State(state): State<AppState>,
+    IdPath(id): IdPath,
+) -> Result<Json<BatchView>, ApiError> {
+    let b =
+        batches::get(&state.pool, id).await?.ok_or_else(|| ApiError::NotFound(format!("no batch {id}")))?;
     let mut counts = StatusCounts::default();
     let (mut total, mut done) = (0, 0.0);
     for (status, n, progress) in batches::status_counts(&state.pool, id).await? {
@@ -261,7 +269,10 @@ pub async fn cancel_batch(State(state): State<AppState>, IdPath(id): IdPath) -> 
 /// Jobs in creation order, a page at a time.
 #[utoipa::path(get, path = "/v1/jobs", tag = "jobs", params(JobListQuery),
     responses((status = 200, body = JobList), (status = 400, body = ErrorBody)))]
-pub async fn list_jobs(State(state): State<AppState>, Query(q): Query<JobListQuery>) -> Result<Json<JobList>, ApiError> {
+pub async fn list_jobs(
+    State(state): State<AppState>,
+    Query(q): Query<JobListQuery>,
+) -> Result<Json<JobList>, ApiError> {
     let limit = q.limit.unwrap_or(DEFAULT_PAGE);
     if !(1..=MAX_PAGE).contains(&limit) {
         return Err(ApiError::BadRequest(format!("limit must be between 1 and {MAX_PAGE} (got {limit})")));
@@ -322,9 +333,9 @@ pub async fn get_result(State(state): State<AppState>, IdPath(id): IdPath) -> Re
             detail: format!("job {id} is {}: no result", status.as_str()),
         });
     }
-    let result = results::get(&state.pool, id)
-        .await?
-        .ok_or_else(|| ApiError::Internal(anyhow::anyhow!("job {id} is {} without a result", status.as_str())))?;
+    let result = results::get(&state.pool, id).await?.ok_or_else(|| {
+        ApiError::Internal(anyhow::anyhow!("job {id} is {} without a result", status.as_str()))
+    })?;
     Ok(json_text(StatusCode::OK, result))
 }
 
@@ -370,10 +381,8 @@ pub async fn statistics(
     };
     let (texts, no_contact) = results::summaries(&state.pool, &scope).await?;
     let stats = tokio::task::spawn_blocking(move || {
-        let summaries = texts
-            .iter()
-            .map(|t| serde_json::from_str::<ResultSummary>(t))
-            .collect::<Result<Vec<_>, _>>()?;
+        let summaries =
+            texts.iter().map(|t| serde_json::from_str::<ResultSummary>(t)).collect::<Result<Vec<_>, _>>()?;
         Ok::<_, serde_json::Error>(statistics::aggregate(&summaries, no_contact as usize))
     })
     .await

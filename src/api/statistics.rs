@@ -120,7 +120,8 @@ pub fn aggregate(summaries: &[ResultSummary], no_contact: usize) -> Statistics {
     for s in summaries {
         let Some(w) = s.water_retention else { continue };
         all_water.push(w);
-        if let (Some(i), Some(j)) = (bin(&SPEED_EDGES, s.v_over_v_esc), bin(&ANGLE_EDGES, s.impact_angle_deg)) {
+        if let (Some(i), Some(j)) = (bin(&SPEED_EDGES, s.v_over_v_esc), bin(&ANGLE_EDGES, s.impact_angle_deg))
+        {
             water[i * n_angle + j].push(w);
         }
     }
@@ -164,7 +165,8 @@ pub fn aggregate(summaries: &[ResultSummary], no_contact: usize) -> Statistics {
         largest_fraction,
         fragments: Fragments {
             count,
-            mean: (count > 0).then(|| summaries.iter().map(|s| s.fragments as f64).sum::<f64>() / count as f64),
+            mean: (count > 0)
+                .then(|| summaries.iter().map(|s| s.fragments as f64).sum::<f64>() / count as f64),
         },
     }
 }
@@ -176,7 +178,10 @@ mod tests {
     #[test]
     fn quartiles_interpolate_between_order_statistics() {
         let q = Quantiles::of(vec![4.0, 1.0, 3.0, 2.0]);
-        assert_eq!((q.count, q.mean, q.median, q.q1, q.q3), (4, Some(2.5), Some(2.5), Some(1.75), Some(3.25)));
+        assert_eq!(
+            (q.count, q.mean, q.median, q.q1, q.q3),
+            (4, Some(2.5), Some(2.5), Some(1.75), Some(3.25))
+        );
         assert_eq!(Quantiles::of(vec![]).median, None);
     }
 

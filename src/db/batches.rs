@@ -37,7 +37,9 @@ pub enum Submission {
     /// The Idempotency-Key was seen before with another body.
     KeyConflict(Uuid),
     /// Storing the batch would queue more than the limit allows.
-    QueueFull { queued: i64 },
+    QueueFull {
+        queued: i64,
+    },
 }
 
 /// A stored batch.
@@ -77,8 +79,9 @@ pub async fn submit(
     }
     let new_queued = jobs.iter().filter(|j| j.status == JobStatus::Queued).count() as i64;
     if new_queued > 0 {
-        let queued: i64 =
-            sqlx::query_scalar("SELECT count(*) FROM jobs WHERE status = 'queued'").fetch_one(&mut *tx).await?;
+        let queued: i64 = sqlx::query_scalar("SELECT count(*) FROM jobs WHERE status = 'queued'")
+            .fetch_one(&mut *tx)
+            .await?;
         if queued + new_queued > max_queue as i64 {
             return Ok(Submission::QueueFull { queued });
         }

@@ -297,7 +297,10 @@ pub async fn requeue(pool: &SqlitePool, l: &Lease) -> sqlx::Result<bool> {
 
 /// Jobs whose lease ran out (their worker died or stalled): back to the queue, or failed once
 /// they have had `max_attempts`. Returns (id, new status, attempts) of each.
-pub async fn requeue_expired(pool: &SqlitePool, max_attempts: u32) -> sqlx::Result<Vec<(String, String, i64)>> {
+pub async fn requeue_expired(
+    pool: &SqlitePool,
+    max_attempts: u32,
+) -> sqlx::Result<Vec<(String, String, i64)>> {
     let now = now_ms();
     sqlx::query_as(
         "UPDATE jobs SET
@@ -321,7 +324,9 @@ pub async fn requeue_expired(pool: &SqlitePool, max_attempts: u32) -> sqlx::Resu
 #[derive(Clone, Debug, PartialEq)]
 pub enum Cancel {
     /// It was queued or running, and is now canceled.
-    Canceled { was: JobStatus },
+    Canceled {
+        was: JobStatus,
+    },
     Finished(JobStatus),
     NotFound,
 }

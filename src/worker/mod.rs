@@ -69,7 +69,12 @@ impl Workers {
     }
 }
 
-async fn work(index: usize, ctx: Arc<WorkerContext>, pool: Arc<rayon::ThreadPool>, mut shutdown: watch::Receiver<bool>) {
+async fn work(
+    index: usize,
+    ctx: Arc<WorkerContext>,
+    pool: Arc<rayon::ThreadPool>,
+    mut shutdown: watch::Receiver<bool>,
+) {
     while !*shutdown.borrow() {
         match crate::db::jobs::claim(&ctx.pool, ctx.queue.lease).await {
             Ok(Some(job)) => run::run_job(&ctx, &pool, index, job, &mut shutdown).await,

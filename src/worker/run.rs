@@ -77,29 +77,28 @@ async fn run_claimed(
     ctx.controls.remove(&job.id);
     let seconds = started.elapsed().as_secs_f64();
     let written = match outcome {
-        Ok(Ok(result)) => jobs::complete(&ctx.pool, &lease, &result).await.map(|ok| {
+        Ok(Ok(result)) => jobs::complete(&ctx.pool, &lease, &result).await.inspect(|&ok| {
             if ok {
                 ctx.metrics.observe_job(seconds);
                 tracing::info!(seconds, "job done");
             }
-            ok
         }),
-        Ok(Err(JobFailure::Stopped)) if shutting_down => jobs::requeue(&ctx.pool, &lease).await.map(|ok| {
-            if ok {
-                tracing::info!(seconds, "job back in the queue (shutdown)");
-            }
-            ok
-        }),
+        Ok(Err(JobFailure::Stopped)) if shutting_down => {
+            jobs::requeue(&ctx.pool, &lease).await.inspect(|&ok| {
+                if ok {
+                    tracing::info!(seconds, "job back in the queue (shutdown)");
+                }
+            })
+        }
         Ok(Err(JobFailure::Stopped)) => {
             tracing::info!(seconds, "job stopped");
             Ok(true)
         }
-        Ok(Err(JobFailure::Failed(reason))) => jobs::fail(&ctx.pool, &lease, &reason).await.map(|ok| {
+        Ok(Err(JobFailure::Failed(reason))) => jobs::fail(&ctx.pool, &lease, &reason).await.inspect(|&ok| {
             if ok {
                 ctx.metrics.observe_job(seconds);
                 tracing::warn!(%reason, seconds, "job failed");
             }
-            ok
         }),
         Err(e) => {
             let reason = if e.is_panic() {

@@ -75,7 +75,9 @@ struct Contact {
 enum Geometry {
     Contact(Contact),
     /// The bodies recede, or their periapsis lies beyond the sum of the radii.
-    Miss { reason: &'static str },
+    Miss {
+        reason: &'static str,
+    },
 }
 
 fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
@@ -276,7 +278,7 @@ impl Checker<'_> {
                 self.error(&format!("/{key}"), "unknown field");
             }
         }
-        if obj.get("id").is_some_and(|id| !id.as_str().is_some_and(|s| !s.is_empty())) {
+        if obj.get("id").is_some_and(|id| id.as_str().is_none_or(str::is_empty)) {
             self.error("/id", "must be a non-empty string");
         }
         if obj.get("t").is_some_and(|t| !t.as_f64().is_some_and(f64::is_finite)) {
@@ -362,7 +364,9 @@ impl JobRunner for StandInRunner {
     fn run(&self, job: &JobInput, progress: &dyn Fn(f64) -> ControlFlow<()>) -> Result<Value, JobFailure> {
         let r = Record::from_validated(&job.record);
         let Geometry::Contact(contact) = r.geometry() else {
-            return Err(JobFailure::Failed("the bodies do not touch (the record was answered at submission)".into()));
+            return Err(JobFailure::Failed(
+                "the bodies do not touch (the record was answered at submission)".into(),
+            ));
         };
         let particles = job.run.particles.max(1);
         let total = (particles as f64 * job.run.end_time_factor * ITERATIONS_PER_PARTICLE as f64) as u64;
@@ -387,10 +391,8 @@ impl JobRunner for StandInRunner {
                     None => {}
                 }
             }
-            let parts: Vec<u64> = (0..chunks)
-                .into_par_iter()
-                .map(|c| chunk_work(seed ^ (step << 20) ^ c, per_chunk))
-                .collect();
+            let parts: Vec<u64> =
+                (0..chunks).into_par_iter().map(|c| chunk_work(seed ^ (step << 20) ^ c, per_chunk)).collect();
             checksum = parts.into_iter().fold(checksum, |a, p| a.rotate_left(7) ^ p);
         }
         let _ = progress(1.0);

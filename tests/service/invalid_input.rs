@@ -35,12 +35,18 @@ async fn an_invalid_record_rejects_the_whole_batch_and_stores_nothing() {
     twin["id"] = json!("same");
     let mut other = record(4);
     other["id"] = json!("same");
-    let (status, e) =
-        error_of(c.post(server.url("/v1/batches")).json(&json!({"encounters": [twin, other]})).send().await.unwrap()).await;
-    assert_eq!((status, e["errors"][0]["index"].clone(), e["errors"][0]["path"].clone()), (422, json!(1), json!("/id")));
+    let (status, e) = error_of(
+        c.post(server.url("/v1/batches")).json(&json!({"encounters": [twin, other]})).send().await.unwrap(),
+    )
+    .await;
+    assert_eq!(
+        (status, e["errors"][0]["index"].clone(), e["errors"][0]["path"].clone()),
+        (422, json!(1), json!("/id"))
+    );
 
     let particles = json!({"encounters": [record(0)], "run": {"particles": 1_000_000_000u64}});
-    let (status, e) = error_of(c.post(server.url("/v1/batches")).json(&particles).send().await.unwrap()).await;
+    let (status, e) =
+        error_of(c.post(server.url("/v1/batches")).json(&particles).send().await.unwrap()).await;
     assert_eq!((status, e["error"].as_str().unwrap()), (422, "invalid_body"));
     assert!(e["detail"].as_str().unwrap().contains("/run/particles"));
     assert_eq!(row_counts(&db).await, before, "nothing stored");
@@ -50,16 +56,24 @@ async fn an_invalid_record_rejects_the_whole_batch_and_stores_nothing() {
 async fn malformed_wrong_type_unknown_and_oversized_requests_get_their_codes() {
     let dir = scratch();
     let db = db_path(&dir);
-    let server =
-        Server::start(&db, &["--max-body-bytes", "20000", "--max-encounters-per-batch", "5", "--max-queue", "3"]);
+    let server = Server::start(
+        &db,
+        &["--max-body-bytes", "20000", "--max-encounters-per-batch", "5", "--max-queue", "3"],
+    );
     let c = client();
     let cases: Vec<(reqwest::RequestBuilder, u16, &str)> = vec![
         (
-            c.post(server.url("/v1/batches")).header("content-type", "application/json").body("{\"encounters\": ["),
+            c.post(server.url("/v1/batches"))
+                .header("content-type", "application/json")
+                .body("{\"encounters\": ["),
             400,
             "malformed_json",
         ),
-        (c.post(server.url("/v1/batches")).header("content-type", "text/plain").body("{}"), 415, "unsupported_media_type"),
+        (
+            c.post(server.url("/v1/batches")).header("content-type", "text/plain").body("{}"),
+            415,
+            "unsupported_media_type",
+        ),
         (c.post(server.url("/v1/batches")).body("{}"), 415, "unsupported_media_type"),
         (
             c.post(server.url("/v1/batches")).json(&json!({"encounters": [{"pad": "x".repeat(30_000)}]})),
@@ -67,13 +81,15 @@ async fn malformed_wrong_type_unknown_and_oversized_requests_get_their_codes() {
             "too_large",
         ),
         (
-            c.post(server.url("/v1/batches")).json(&json!({"encounters": (0..6).map(record).collect::<Vec<_>>()})),
+            c.post(server.url("/v1/batches"))
+                .json(&json!({"encounters": (0..6).map(record).collect::<Vec<_>>()})),
             413,
             "too_large",
         ),
         (
-            c.post(server.url("/v1/batches"))
-                .json(&json!({"encounters": (0..4).map(record).collect::<Vec<_>>(), "run": {"particles": 100}})),
+            c.post(server.url("/v1/batches")).json(
+                &json!({"encounters": (0..4).map(record).collect::<Vec<_>>(), "run": {"particles": 100}}),
+            ),
             503,
             "queue_full",
         ),
@@ -106,7 +122,8 @@ async fn a_retried_post_with_the_same_idempotency_key_creates_nothing_new() {
     let server = Server::start(&db, &["--workers", "1"]);
     let c = client();
     let body = json!({"encounters": [record(0), record(1)], "run": {"model": "scaling-law"}});
-    let post = |b: &Value| c.post(server.url("/v1/batches")).header("Idempotency-Key", "retry-1").json(b).send();
+    let post =
+        |b: &Value| c.post(server.url("/v1/batches")).header("Idempotency-Key", "retry-1").json(b).send();
     let first = post(&body).await.unwrap();
     assert_eq!(first.status(), 202);
     let first: Value = first.json().await.unwrap();

@@ -13,7 +13,8 @@ async fn concurrent_reads_while_jobs_saturate_the_cpu_all_succeed() {
     let server = Server::start_with(&db_path(&dir), &["--workers", "2", "--threads-per-job", "1"], "warn");
     let c = client();
     let records: Vec<_> = (0..4).map(record).collect();
-    let (_, created) = post_batch(&c, &server, &json!({"encounters": records, "run": {"particles": 8000}})).await;
+    let (_, created) =
+        post_batch(&c, &server, &json!({"encounters": records, "run": {"particles": 8000}})).await;
     let ids = job_ids(&created);
     wait_for(Duration::from_secs(10), "both workers busy", || async {
         let page = get_json(&c, &server.url("/v1/jobs?status=running")).await;
@@ -46,7 +47,12 @@ async fn concurrent_reads_while_jobs_saturate_the_cpu_all_succeed() {
         }
     }
     let wall = started.elapsed();
-    assert!(failures.is_empty(), "{} requests failed: {:?}", failures.len(), &failures[..failures.len().min(10)]);
+    assert!(
+        failures.is_empty(),
+        "{} requests failed: {:?}",
+        failures.len(),
+        &failures[..failures.len().min(10)]
+    );
     let running = get_json(&c, &server.url("/v1/jobs?status=running")).await;
     assert_eq!(running["jobs"].as_array().unwrap().len(), 2, "the jobs ran throughout");
     latencies.sort();

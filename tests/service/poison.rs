@@ -8,7 +8,8 @@ use std::time::Duration;
 #[tokio::test]
 async fn a_poison_job_fails_after_max_attempts_and_the_server_stays_up() {
     let dir = scratch();
-    let server = Server::start(&db_path(&dir), &["--workers", "1", "--threads-per-job", "1", "--max-attempts", "3"]);
+    let server =
+        Server::start(&db_path(&dir), &["--workers", "1", "--threads-per-job", "1", "--max-attempts", "3"]);
     let c = client();
     let mut poison = record(0);
     poison["stand_in_fault"] = json!("panic");

@@ -7,7 +7,8 @@ use std::collections::HashSet;
 use std::time::{Duration, Instant};
 
 async fn running_in_file(db: &std::path::Path) -> HashSet<String> {
-    let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db)).await.unwrap();
+    let pool =
+        sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db)).await.unwrap();
     let ids: Vec<String> =
         sqlx::query_scalar("SELECT id FROM jobs WHERE status = 'running'").fetch_all(&pool).await.unwrap();
     pool.close().await;
@@ -15,11 +16,14 @@ async fn running_in_file(db: &std::path::Path) -> HashSet<String> {
 }
 
 async fn results_per_job(db: &std::path::Path) -> Vec<(String, i64)> {
-    let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db)).await.unwrap();
-    let rows = sqlx::query_as("SELECT j.id, count(r.job_id) FROM jobs j LEFT JOIN results r ON r.job_id = j.id GROUP BY j.id")
-        .fetch_all(&pool)
-        .await
-        .unwrap();
+    let pool =
+        sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db)).await.unwrap();
+    let rows = sqlx::query_as(
+        "SELECT j.id, count(r.job_id) FROM jobs j LEFT JOIN results r ON r.job_id = j.id GROUP BY j.id",
+    )
+    .fetch_all(&pool)
+    .await
+    .unwrap();
     pool.close().await;
     rows
 }
@@ -32,12 +36,14 @@ async fn after_a_sigkill_every_job_finishes_once_and_only_the_running_ones_ran_t
     let mut server = Server::start(&db, &args);
     let c = client();
     let records: Vec<_> = (0..4).map(record).collect();
-    let (status, created) = post_batch(&c, &server, &json!({"encounters": records, "run": {"particles": 1200}})).await;
+    let (status, created) =
+        post_batch(&c, &server, &json!({"encounters": records, "run": {"particles": 1200}})).await;
     assert_eq!(status, 202);
     let ids = job_ids(&created);
     wait_for(Duration::from_secs(10), "two jobs under way", || async {
         let page = get_json(&c, &server.url("/v1/jobs?status=running")).await;
-        let under_way = page["jobs"].as_array().unwrap().iter().filter(|j| j["progress"].as_f64().unwrap() > 0.0).count();
+        let under_way =
+            page["jobs"].as_array().unwrap().iter().filter(|j| j["progress"].as_f64().unwrap() > 0.0).count();
         (under_way == 2).then_some(())
     })
     .await;
@@ -80,7 +86,8 @@ async fn sigterm_puts_running_jobs_back_in_the_queue_and_they_finish_after_a_res
     let mut server = Server::start(&db, &args);
     let c = client();
     let (_, created) =
-        post_batch(&c, &server, &json!({"encounters": [record(0), record(1)], "run": {"particles": 2500}})).await;
+        post_batch(&c, &server, &json!({"encounters": [record(0), record(1)], "run": {"particles": 2500}}))
+            .await;
     let ids = job_ids(&created);
     wait_for(Duration::from_secs(10), "the first job under way", || async {
         (status_of(&c, &server, &ids[0]).await == "running").then_some(())

@@ -45,7 +45,10 @@ async fn a_tiny_batch_runs_to_done_and_conserves_mass_and_momentum() {
     let jobs = job_ids(&created);
     assert_eq!(jobs.len(), 4, "the duplicate runs once: {created}");
     let warnings = created["warnings"].as_array().unwrap();
-    assert!(warnings.len() == 1 && warnings[0].as_str().unwrap().contains("encounters[4] duplicates encounters[0]"));
+    assert!(
+        warnings.len() == 1
+            && warnings[0].as_str().unwrap().contains("encounters[4] duplicates encounters[0]")
+    );
     assert_eq!(created["jobs"][3]["status"], "no_contact", "the miss is answered at submission");
     assert_eq!(created["jobs"][0]["encounter_id"], "t0:t0-p0", "derived from the time and the pair");
     for id in &jobs {
@@ -57,7 +60,10 @@ async fn a_tiny_batch_runs_to_done_and_conserves_mass_and_momentum() {
         (b["counts"]["done"] == 3).then_some(b)
     })
     .await;
-    println!("POST -> done for 3 jobs of 300 particles on 2 workers: {:.2} s", posted.elapsed().as_secs_f64());
+    println!(
+        "POST -> done for 3 jobs of 300 particles on 2 workers: {:.2} s",
+        posted.elapsed().as_secs_f64()
+    );
     assert_eq!(batch["counts"]["no_contact"], 1);
     assert_eq!(batch["jobs"], 4);
     assert_eq!(batch["progress"], 1.0);
@@ -76,16 +82,26 @@ async fn a_tiny_batch_runs_to_done_and_conserves_mass_and_momentum() {
         assert_conserves(rec, &result);
     }
 
-    let stats = get_json(&c, &server.url(&format!("/v1/statistics?batch={}", created["batch_id"].as_str().unwrap()))).await;
+    let stats =
+        get_json(&c, &server.url(&format!("/v1/statistics?batch={}", created["batch_id"].as_str().unwrap())))
+            .await;
     assert_eq!(stats["results"], 3);
     assert_eq!(stats["outcomes"], json!({"merger": 3, "no_contact": 1}));
     assert_eq!(stats["water_retention"]["overall"]["count"], 3);
     assert_eq!(stats["water_retention"]["overall"]["median"], 1.0);
-    let binned: u64 =
-        stats["water_retention"]["bins"].as_array().unwrap().iter().map(|b| b["retention"]["count"].as_u64().unwrap()).sum();
+    let binned: u64 = stats["water_retention"]["bins"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["retention"]["count"].as_u64().unwrap())
+        .sum();
     assert_eq!(binned, 3, "every result with water falls in one bin");
-    let q_binned: u64 =
-        stats["largest_fraction"].as_array().unwrap().iter().map(|b| b["measured"]["count"].as_u64().unwrap()).sum();
+    let q_binned: u64 = stats["largest_fraction"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b["measured"]["count"].as_u64().unwrap())
+        .sum();
     assert_eq!(q_binned, 3, "every result has an LS12 prediction");
     assert_eq!(stats["fragments"], json!({"count": 3, "mean": 1.0}));
 
@@ -102,15 +118,8 @@ async fn a_tiny_batch_runs_to_done_and_conserves_mass_and_momentum() {
     assert_eq!(by_model["results"], 1);
     let by_campaign = get_json(&c, &server.url("/v1/statistics?campaign=rt")).await;
     assert_eq!(by_campaign["results"], 4);
-    let evaluated: Value = c
-        .post(server.url("/v1/evaluate"))
-        .json(&record(8))
-        .send()
-        .await
-        .unwrap()
-        .json()
-        .await
-        .unwrap();
+    let evaluated: Value =
+        c.post(server.url("/v1/evaluate")).json(&record(8)).send().await.unwrap().json().await.unwrap();
     assert_eq!(evaluated["status"], "done");
     assert_eq!(evaluated["result"]["summary"]["outcome_class"], "merger");
 }
@@ -135,7 +144,9 @@ async fn listing_pages_in_creation_order() {
             Some(cur) => server.url(&format!("/v1/jobs?limit=4&cursor={cur}")),
         };
         let page = get_json(&c, &url).await;
-        seen.extend(page["jobs"].as_array().unwrap().iter().map(|j| j["job_id"].as_str().unwrap().to_owned()));
+        seen.extend(
+            page["jobs"].as_array().unwrap().iter().map(|j| j["job_id"].as_str().unwrap().to_owned()),
+        );
         match page["next_cursor"].as_str() {
             Some(next) => cursor = Some(next.to_owned()),
             None => break,
@@ -199,10 +210,13 @@ async fn every_route_is_in_the_openapi_document_and_health_and_metrics_answer() 
         json!({"journal_mode": "wal", "synchronous": 1, "foreign_keys": 1, "busy_timeout": 5000})
     );
 
-    let (_, created) = post_batch(&c, &server, &json!({"encounters": [record(0)], "run": {"particles": 100}})).await;
+    let (_, created) =
+        post_batch(&c, &server, &json!({"encounters": [record(0)], "run": {"particles": 100}})).await;
     let id = job_ids(&created).remove(0);
-    wait_for(Duration::from_secs(20), "the job done", || async { (status_of(&c, &server, &id).await == "done").then_some(()) })
-        .await;
+    wait_for(Duration::from_secs(20), "the job done", || async {
+        (status_of(&c, &server, &id).await == "done").then_some(())
+    })
+    .await;
     let metrics = c.get(server.url("/metrics")).send().await.unwrap().text().await.unwrap();
     for name in [
         "collide_queue_depth 0",

@@ -49,10 +49,6 @@ impl Server {
         format!("{}{path}", self.base)
     }
 
-    pub fn pid(&self) -> i32 {
-        self.child.as_ref().expect("the server runs").id() as i32
-    }
-
     /// SIGKILL: the process dies at once, mid-write if it was writing.
     pub fn kill(&mut self) {
         if let Some(mut c) = self.child.take() {
@@ -144,7 +140,12 @@ pub async fn post_batch(c: &reqwest::Client, s: &Server, body: &Value) -> (u16, 
 }
 
 pub fn job_ids(created: &Value) -> Vec<String> {
-    created["jobs"].as_array().expect("jobs").iter().map(|j| j["job_id"].as_str().unwrap().to_owned()).collect()
+    created["jobs"]
+        .as_array()
+        .expect("jobs")
+        .iter()
+        .map(|j| j["job_id"].as_str().unwrap().to_owned())
+        .collect()
 }
 
 /// Polls `check` every 50 ms until it answers Some, or panics after `timeout`.
@@ -178,7 +179,9 @@ pub async fn row_counts(db: &Path) -> (i64, i64, i64) {
         .expect("the database opens");
     let count = |t: &'static str| {
         let pool = pool.clone();
-        async move { sqlx::query_scalar::<_, i64>(&format!("SELECT count(*) FROM {t}")).fetch_one(&pool).await.unwrap() }
+        async move {
+            sqlx::query_scalar::<_, i64>(&format!("SELECT count(*) FROM {t}")).fetch_one(&pool).await.unwrap()
+        }
     };
     let counts = (count("batches").await, count("jobs").await, count("results").await);
     pool.close().await;
