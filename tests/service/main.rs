@@ -11,4 +11,5 @@ mod poison;
 mod queue;
 mod recovery;
 mod round_trip;
+mod settings;
 mod support;

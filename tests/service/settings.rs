@@ -1,0 +1,44 @@
+//! Settings from the environment and a config file reach the server.
+
+use crate::support::*;
+use std::io::{BufRead, BufReader};
+use std::process::{Child, Command, Stdio};
+
+/// Kills the server when the test ends, passed or not.
+struct Killed(Child);
+
+impl Drop for Killed {
+    fn drop(&mut self) {
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}
+
+#[tokio::test]
+async fn the_environment_and_a_config_file_configure_the_server() {
+    let dir = scratch();
+    let db = dir.path().join("from-env.db");
+    let config = dir.path().join("serve.toml");
+    std::fs::write(&config, "max_encounters_per_batch = 1\n").unwrap();
+    let mut child = Killed(
+        Command::new(env!("CARGO_BIN_EXE_collide"))
+            .arg("serve")
+            .env("COLLIDE_BIND", "127.0.0.1:0")
+            .env("COLLIDE_DB", &db)
+            .env("COLLIDE_CONFIG", &config)
+            .env("COLLIDE_INSECURE", "true")
+            .env("COLLIDE_LOG", "warn")
+            .stdout(Stdio::piped())
+            .spawn()
+            .unwrap(),
+    );
+    let mut line = String::new();
+    BufReader::new(child.0.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let ready: serde_json::Value = serde_json::from_str(&line).expect("the listening line");
+    let base = format!("http://{}", ready["listening"].as_str().unwrap());
+    let c = client();
+    let body = serde_json::json!({"encounters": [record(0), record(1)]});
+    let r = c.post(format!("{base}/v1/batches")).json(&body).send().await.unwrap();
+    assert_eq!(r.status(), 413, "the file's limit of one encounter applies");
+    assert!(db.exists(), "the database is where COLLIDE_DB says");
+}
