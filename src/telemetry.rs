@@ -1,6 +1,6 @@
-//! Logs and metrics. Logs go to stderr through `tracing` (filter: `COLLIDE_LOG`, else
-//! `RUST_LOG`, else `info`); there is a line per request and one per job state change, with
-//! the job id. `/metrics` renders [`Metrics`] and the store's counts in Prometheus text.
+//! Logs and metrics. Logs go to stderr through `tracing` (filter: `--log` / `COLLIDE_LOG`,
+//! else `info,sqlx=warn`); there is a line per request and one per job state change, with the
+//! job id. `/metrics` renders [`Metrics`] and the store's counts in Prometheus text.
 
 use axum::extract::{MatchedPath, Request};
 use axum::middleware::Next;
@@ -10,19 +10,21 @@ use std::sync::Mutex;
 use std::time::Instant;
 use tracing_subscriber::EnvFilter;
 
-/// Installs the global subscriber (once; later calls are ignored, which tests rely on).
-pub fn init() {
-    let filter = std::env::var("COLLIDE_LOG")
-        .ok()
-        .and_then(|f| EnvFilter::try_new(f).ok())
-        .or_else(|| EnvFilter::try_from_default_env().ok())
-        .unwrap_or_else(|| EnvFilter::new("info,sqlx=warn"));
+/// The filter when none is given: every service event, and only sqlx's warnings (it logs each
+/// statement at info).
+pub const DEFAULT_LOG: &str = "info,sqlx=warn";
+
+/// Installs the global subscriber with `filter` (`tracing_subscriber` directives).
+pub fn init(filter: Option<&str>) -> anyhow::Result<()> {
+    let filter =
+        EnvFilter::try_new(filter.unwrap_or(DEFAULT_LOG)).map_err(|e| anyhow::anyhow!("--log: {e}"))?;
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
-    let _ = tracing_subscriber::fmt()
+    tracing_subscriber::fmt()
         .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .with_ansi(ansi)
-        .try_init();
+        .try_init()
+        .map_err(|e| anyhow::anyhow!("installing the log subscriber: {e}"))
 }
 
 /// One log line per request: method, route (not the raw path, which holds ids only as the

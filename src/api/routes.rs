@@ -123,7 +123,7 @@ async fn batch_answer(
 }
 
 /// Submits a batch of encounter records.
-#[utoipa::path(post, path = "/v1/batches", tag = "batches",
+#[utoipa::path(post, path = "/v1/batches", tag = "batches", security(("bearer" = [])),
     request_body = BatchRequest,
     params(("Idempotency-Key" = Option<String>, Header,
         description = "Makes retries safe: the same key and body return the original batch")),
@@ -249,7 +249,7 @@ pub async fn get_batch(
 }
 
 /// Cancels every queued or running job of a batch.
-#[utoipa::path(delete, path = "/v1/batches/{id}", tag = "batches",
+#[utoipa::path(delete, path = "/v1/batches/{id}", tag = "batches", security(("bearer" = [])),
     params(("id" = Uuid, Path, description = "Batch id")),
     responses((status = 202, body = BatchCanceled), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
 pub async fn cancel_batch(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Response, ApiError> {
@@ -297,7 +297,7 @@ pub async fn get_job(State(state): State<AppState>, IdPath(id): IdPath) -> Resul
 }
 
 /// Cancels a queued job (it never starts) or a running one (it stops within a few steps).
-#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs",
+#[utoipa::path(delete, path = "/v1/jobs/{id}", tag = "jobs", security(("bearer" = [])),
     params(("id" = Uuid, Path, description = "Job id")),
     responses((status = 202, body = JobCanceled), (status = 401, body = ErrorBody),
         (status = 404, body = ErrorBody), (status = 409, description = "Already finished", body = ErrorBody)))]
@@ -341,7 +341,7 @@ pub async fn get_result(State(state): State<AppState>, IdPath(id): IdPath) -> Re
 
 /// One record answered at once by the scaling law (or as a miss): for REBOUND's
 /// `collision_resolve` callback. The body is the record itself.
-#[utoipa::path(post, path = "/v1/evaluate", tag = "evaluate",
+#[utoipa::path(post, path = "/v1/evaluate", tag = "evaluate", security(("bearer" = [])),
     request_body(content = Object, description = "One encounter record"),
     responses((status = 200, body = Evaluated), (status = 401, body = ErrorBody), (status = 422, body = ErrorBody)))]
 pub async fn evaluate(

@@ -53,6 +53,9 @@ pub struct ServeArgs {
     /// Claims before a crashing (panicking or lease-losing) job fails [default: 3].
     #[arg(long, env = "COLLIDE_MAX_ATTEMPTS")]
     pub max_attempts: Option<u32>,
+    /// Log filter, e.g. `debug` or `info,collide::worker=debug` [default: info,sqlx=warn].
+    #[arg(long, env = "COLLIDE_LOG")]
+    pub log: Option<String>,
 }
 
 impl ServeArgs {
@@ -75,7 +78,7 @@ impl ServeArgs {
 }
 
 pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
-    crate::telemetry::init();
+    crate::telemetry::init(args.log.as_deref())?;
     let file = match &args.config {
         Some(path) => Partial::from_file(path)?,
         None => Partial::default(),

@@ -86,7 +86,7 @@ async fn sigterm_puts_running_jobs_back_in_the_queue_and_they_finish_after_a_res
     let mut server = Server::start(&db, &args);
     let c = client();
     let (_, created) =
-        post_batch(&c, &server, &json!({"encounters": [record(0), record(1)], "run": {"particles": 2500}}))
+        post_batch(&c, &server, &json!({"encounters": [record(0), record(1)], "run": {"particles": 1500}}))
             .await;
     let ids = job_ids(&created);
     wait_for(Duration::from_secs(10), "the first job under way", || async {

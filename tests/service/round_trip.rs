@@ -202,6 +202,10 @@ async fn every_route_is_in_the_openapi_document_and_health_and_metrics_answer() 
         }
     }
     assert_eq!(documented, routes.len(), "the document has exactly the served routes");
+    assert_eq!(doc["components"]["securitySchemes"]["bearer"]["scheme"], "bearer");
+    for (method, path) in routes.iter().filter(|(m, _)| *m != "get") {
+        assert_eq!(doc["paths"][path][method]["security"], json!([{"bearer": []}]), "{method} {path}");
+    }
 
     let health = get_json(&c, &server.url("/healthz")).await;
     assert_eq!(health["status"], "ok");
