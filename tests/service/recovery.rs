@@ -49,7 +49,8 @@ async fn after_a_sigkill_every_job_finishes_once_and_only_the_running_ones_ran_t
     .await;
     server.kill();
     let running = running_in_file(&db).await;
-    assert_eq!(running.len(), 2, "two jobs were running at the kill");
+    // Two, unless the kill fell between one job's end and the next claim.
+    assert!(!running.is_empty() && running.len() <= 2, "jobs running at the kill: {running:?}");
 
     let restarted = Instant::now();
     let server = Server::start(&db, &args);
