@@ -7,6 +7,7 @@
 //! serves HTTP around it.
 
 pub mod bodies;
+pub mod coupling;
 pub mod encounter;
 pub mod equilibrium;
 pub mod fragments;

@@ -31,6 +31,7 @@
 //! velocity = [0.0, 0.0, 0.0]        # m/s (default 0)
 //! energy = 0.0                      # J/kg (default 0)
 //! strengthless = false              # true: fluid rheology and no fracture (large bodies)
+//! density_scale = 1.0               # multiplies ρ0 of every material of the body (below)
 //! lattice_phase = [0.5, 0.5, 0.5]   # lattice nodes at (i + phase) Δx from the centre
 //! # layers = [{ material = "basalt", mass_fraction = 0.7 }, { material = "ice", mass_fraction = 0.3 }]
 //! # single_particle = { mass = 2e-4 }   # one particle with h = its radius, no flaws
@@ -71,6 +72,16 @@
 //! (PHYSICS.md "Self-gravity"; LS12's gravity regime), and the fluid limit avoids resolving
 //! fracture in bodies whose flaw population the scenario cannot know.
 //!
+//! # Density scale
+//!
+//! `density_scale = k` builds the body from copies of its materials whose reference density
+//! ρ0 is k times the library's, every other EOS parameter kept (the bulk modulus A, hence the
+//! response to compression μ = ρ/ρ0 − 1, and the energies per unit mass). It exists for
+//! bodies whose mass and radius are both given — an N-body record with a physical radius or
+//! a density — so that the body has that mass at that radius with its layers' mass fractions
+//! as given ([`crate::coupling`]). The copies keep the material's name, so scaled ice still
+//! counts as water. k far from 1 stretches the EOS beyond its calibration; the caller says so.
+//!
 //! # Speeds
 //!
 //! A speed in escape speeds or in units of LS12's threshold uses the bodies as built: their
@@ -89,6 +100,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
+use sph::eos::Eos;
 use sph::fracture::{seed_flaws, FlawTable};
 use sph::{Domain, Fracture, Material, ParticleInit, Particles, Rheology, RunConfig};
 use std::path::Path;
@@ -207,6 +219,9 @@ pub struct BodySpec {
     /// Fluid rheology and no fracture for every material of the body (module docs).
     #[serde(default)]
     pub strengthless: bool,
+    /// Multiplies the ρ0 of every material of the body (module docs, "Density scale").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub density_scale: Option<f64>,
     #[serde(default)]
     pub lattice_phase: Option<LatticePhase>,
 }
@@ -351,7 +366,16 @@ struct RunMaterial {
     name: String,
     weibull: Option<String>,
     strengthless: bool,
+    /// The factor on ρ0 (module docs, "Density scale"); 1 for the library's material.
+    density_scale: f64,
     material: Material,
+}
+
+/// How a body's materials are varied from the library's.
+#[derive(Clone, Copy)]
+struct Variant {
+    strengthless: bool,
+    density_scale: f64,
 }
 
 struct Builder<'a> {
@@ -666,14 +690,17 @@ impl Builder<'_> {
         field: String,
         name: &str,
         weibull: Option<&str>,
-        strengthless: bool,
+        variant: Variant,
         materials: &mut Vec<RunMaterial>,
     ) -> Result<u16, ScenarioError> {
+        let Variant { strengthless, density_scale } = variant;
         let weibull = weibull.map(str::to_string);
-        if let Some(i) = materials
-            .iter()
-            .position(|m| m.name == name && m.weibull == weibull && m.strengthless == strengthless)
-        {
+        if let Some(i) = materials.iter().position(|m| {
+            m.name == name
+                && m.weibull == weibull
+                && m.strengthless == strengthless
+                && m.density_scale == density_scale
+        }) {
             return Ok(i as u16);
         }
         let mut material = load_with_weibull(name, weibull.as_deref()).map_err(|error| {
@@ -683,7 +710,18 @@ impl Builder<'_> {
             material.rheology = Rheology::Fluid;
             material.fracture = Fracture::None;
         }
-        materials.push(RunMaterial { name: name.to_string(), weibull, strengthless, material });
+        match &mut material.eos {
+            Eos::Tillotson(t) => t.rho0 *= density_scale,
+            Eos::Murnaghan(m) => m.rho0 *= density_scale,
+            Eos::IdealGas(_) => {}
+        }
+        materials.push(RunMaterial {
+            name: name.to_string(),
+            weibull,
+            strengthless,
+            density_scale,
+            material,
+        });
         Ok((materials.len() - 1) as u16)
     }
 
@@ -699,6 +737,13 @@ impl Builder<'_> {
         if !b.energy.is_finite() || b.energy < 0.0 {
             return Err(self.bad(at("energy"), format!("must be non-negative and finite (got {})", b.energy)));
         }
+        let density_scale = b.density_scale.unwrap_or(1.0);
+        if !(density_scale.is_finite() && density_scale > 0.0) {
+            return Err(
+                self.bad(at("density_scale"), format!("must be positive and finite (got {density_scale})"))
+            );
+        }
+        let variant = Variant { strengthless: b.strengthless, density_scale };
         for (k, v) in [("position", b.position), ("velocity", b.velocity)] {
             if let Some(v) = v {
                 if !v.iter().all(|x| x.is_finite()) {
@@ -721,7 +766,7 @@ impl Builder<'_> {
                     format!("must be positive and finite (got {})", sp.mass),
                 ));
             }
-            let m = self.material(at("material"), name, b.weibull.as_deref(), b.strengthless, materials)?;
+            let m = self.material(at("material"), name, b.weibull.as_deref(), variant, materials)?;
             let rho0 = materials[m as usize]
                 .material
                 .eos
@@ -774,8 +819,7 @@ impl Builder<'_> {
                 ));
             }
             total += l.mass_fraction;
-            let m =
-                self.material(field.clone(), &l.material, l.weibull.as_deref(), b.strengthless, materials)?;
+            let m = self.material(field.clone(), &l.material, l.weibull.as_deref(), variant, materials)?;
             let rho0 = materials[m as usize]
                 .material
                 .eos

@@ -945,6 +945,14 @@ impl ImpactStatistics {
     }
 }
 
+/// The statistics of a state with the fragment and aggregate sets behind them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AnalysedState {
+    pub statistics: ImpactStatistics,
+    pub fragments: PerLinking<FragmentSet>,
+    pub aggregates: PerLinking<AggregateSet>,
+}
+
 /// What the statistics of a run need from its start: initial smoothing lengths, water,
 /// bodies and the collision geometry.
 #[derive(Clone, Debug, PartialEq)]
@@ -1021,6 +1029,16 @@ impl Analysis {
 
     /// Fragments (both variants), aggregates, water and outcome of the state `p`.
     pub fn analyse(&self, p: &Particles, peak: &PeakEnergy) -> Result<ImpactStatistics, FragmentError> {
+        Ok(self.analyse_with_sets(p, peak)?.statistics)
+    }
+
+    /// [`Analysis::analyse`], keeping the fragment and aggregate sets it was computed from
+    /// (the post-collision bodies of [`crate::coupling`] are built from them).
+    pub fn analyse_with_sets(
+        &self,
+        p: &Particles,
+        peak: &PeakEnergy,
+    ) -> Result<AnalysedState, FragmentError> {
         let plain = find_fragments(p, &self.initial_h_by_id, Linking::Plain)?;
         let aware = find_fragments(p, &self.initial_h_by_id, Linking::DamageAware)?;
         let (plain_agg, aware_agg) =
@@ -1054,7 +1072,7 @@ impl Analysis {
                 prediction: prediction.and_then(Result::ok),
             }
         });
-        Ok(ImpactStatistics {
+        let statistics = ImpactStatistics {
             water,
             fragments: PerLinking {
                 plain: FragmentSummary::of(&plain),
@@ -1065,6 +1083,11 @@ impl Analysis {
                 damage_aware: AggregateSummary::of(&aware_agg),
             },
             outcome,
+        };
+        Ok(AnalysedState {
+            statistics,
+            fragments: PerLinking { plain, damage_aware: aware },
+            aggregates: PerLinking { plain: plain_agg, damage_aware: aware_agg },
         })
     }
 }

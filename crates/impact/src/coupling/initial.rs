@@ -1,0 +1,333 @@
+//! Bodies and resolution: from an [`ImpactSpec`] and its [`ImpactGeometry`] to the scenario
+//! of an SPH run (DESIGN.md, "Data flow": `ImpactGeometry --> InitialConditions`).
+//!
+//! # Bodies
+//!
+//! Each body is a sphere: a basalt core under an ice mantle, split by the record's water
+//! mass fraction (one material where it is 0 or 1), or the record's own layers. Its radius:
+//! - without a physical radius, R = (3 m Σ f_i/ρ0_i / 4π)^(1/3), the sphere of the layers'
+//!   mass at their materials' uncompressed densities ρ0_i;
+//! - with one (`r_physical`, or `density`), that radius. Mass and radius then fix the bulk
+//!   density, which the materials' own densities need not give. We keep the mass, the radius
+//!   and the layers' mass fractions, and scale every material's ρ0 by the common factor
+//!   k = ρ_bulk/ρ_materials ([`crate::scenario`], "Density scale"): the body then has the
+//!   record's mass and size, hence its escape speed and the physical geometry's
+//!   v_imp/v_esc, which decide the outcome far more than the materials' exact ρ0. k is
+//!   reported (`spec.bodies[i].density_scale`) and warned about outside [1/1.5, 1.5], where
+//!   the EOS is stretched well beyond its calibration.
+//!
+//! The radii built replace the recorded ones in the physical geometry (the recorded geometry,
+//! which decided contact, is kept): same orbital energy, same b/(R_t + R_p).
+//!
+//! Hydrostatic compression makes a large body's lattice mass exceed ρ0 V (its particles are
+//! ρ Δx³ at the profile's density) and the lattice resolves the layer boundary to one
+//! spacing, so the SPH bodies' masses and water differ from the record's by a few per cent;
+//! [`super::post_collision`] rescales the output to the record's masses.
+//!
+//! # Resolution
+//!
+//! The same lattice spacing Δx in both bodies (PHYSICS.md: one spacing per run), chosen so
+//! that the bodies' volumes hold the requested total N = [`DEFAULT_PARTICLES`] (simple cubic:
+//! N ≈ (V_t + V_p)/Δx³). The smaller body needs at least [`DEFAULT_MIN_PARTICLES`] = 50
+//! particles: with fewer its radius spans less than ~2.3 Δx, below the 2h = 2.4 Δx kernel
+//! support, so it is not resolved as a body at all (its mass would sit in a single kernel
+//! volume). Where N leaves it fewer, N is raised (with a warning) until the smaller body's
+//! lattice holds the minimum, up to `max_particles` (at most [`HARD_PARTICLE_LIMIT`]); where
+//! even that is not enough — mass ratios below ~1e-3 at equal densities — the record is
+//! answered by the scaling law, with the reason.
+//!
+//! # Physics settings
+//!
+//! - Self-gravity on when either body is larger than [`SELF_GRAVITY_SIZE`] = 100 m, as for
+//!   scenario files, with the record's G; the bodies then start in the scenario default,
+//!   relaxed equilibrium ([`crate::equilibrium`]).
+//! - Strengthless (fluid, no fracture) above [`STRENGTH_REGIME_RADIUS`] = 1 km, per body:
+//!   there gravity, not strength, decides the outcome (LS12's gravity regime; BA99's
+//!   strength and gravity terms cross at a few hundred metres), and a fracture model would
+//!   need a flaw population the record cannot give. Smaller bodies keep their materials'
+//!   strength and their default Weibull flaws.
+//! - The end time is `end_time_factor` (default [`DEFAULT_END_TIME_FACTOR`] = 5) collision
+//!   times τ = (R_t + R_p)/v_imp after first contact, at physical size. A merger is one bound
+//!   aggregate after ~3 τ (the `gravity_merge_quick` scenario), a disruption's fragments
+//!   have dispersed past their mutual binding after a few τ (`gravity_disrupt_quick` runs
+//!   5 τ), and a hit-and-run runner leaving at ≳ v_esc is several radii away after 5 τ. The
+//!   aggregate analysis is by energy, not by separation, so a runner that is still bound
+//!   and would fall back counts as merged.
+//!
+//! # The approach is not simulated
+//!
+//! The SPH bodies start 0.1 Δx before their kernels first touch, on the straight line of
+//! the physical contact (speed v_imp along −x, offset b along +y: the SPH frame of
+//! [`crate::geometry`]), not at a distance on the hyperbola: t = 0 is first contact. The
+//! bodies' tidal deformation before contact is neglected: the tidal acceleration at contact
+//! is at most of order G M/R² itself, which only the last fraction of a collision time of
+//! the approach can act on, and bodies in their own hydrostatic equilibrium answer it with
+//! a bulge of relative height ~(M_other/M)(R/d)³ — a few per cent at contact for equal
+//! masses, acting for less time than the impact itself takes to reshape them completely.
+//! The bending of the path during the last few Δx of approach is likewise neglected: the
+//! speed and angle are those at contact.
+
+use super::result::{BodyPlan, RadiusSource, Role, SphSettings};
+use super::{CouplingError, CouplingOptions};
+use crate::bodies::{lattice_body, Lattice, Layer, Shape, CENTRED_BETWEEN_NODES};
+use crate::encounter::spec::WATER_MATERIAL;
+use crate::encounter::{ImpactSpec, LayerSpec, PhysicalRadius, Warning};
+use crate::fragments::Linking;
+use crate::geometry::ImpactGeometry;
+use crate::materials::load;
+use crate::scenario::{
+    BodySpec as ScenarioBody, ImpactPlacement, ImpactSpeed, LayerSpec as ScenarioLayer, Resolution, Scenario,
+    SELF_GRAVITY_SIZE,
+};
+use crate::statistics::STRENGTH_REGIME_RADIUS;
+use sph::{RunConfig, SelfGravity};
+
+/// The default total particle count.
+pub const DEFAULT_PARTICLES: usize = 20_000;
+/// No run has more particles: at 200,000 a gravity run of five collision times takes of
+/// order a day on a 16-core node (the cost grows as N^(4/3): N particles times a number of
+/// Courant steps ∝ N^(1/3)), past what a job queue can serve.
+pub const HARD_PARTICLE_LIMIT: usize = 200_000;
+/// The smaller body's least particle count (module docs, "Resolution").
+pub const DEFAULT_MIN_PARTICLES: usize = 50;
+/// The end time in collision times (module docs, "Physics settings").
+pub const DEFAULT_END_TIME_FACTOR: f64 = 5.0;
+/// Outside [1/1.5, 1.5] a density scale is warned about.
+pub const DENSITY_SCALE_WARNING: f64 = 1.5;
+/// The scenario's body names.
+pub const TARGET: &str = "target";
+pub const PROJECTILE: &str = "projectile";
+/// The core material under the ice mantle.
+pub const CORE_MATERIAL: &str = "basalt";
+
+/// The layers of a record body: its own, or basalt under ice by its water fraction.
+fn layers_of(spec: &crate::encounter::BodySpec) -> Vec<LayerSpec> {
+    if let Some(layers) = &spec.layers {
+        return layers.clone();
+    }
+    let w = spec.water_mass_fraction;
+    [(CORE_MATERIAL, 1.0 - w), (WATER_MATERIAL, w)]
+        .into_iter()
+        .filter(|(_, f)| *f > 0.0)
+        .map(|(m, f)| LayerSpec { material: m.to_string(), mass_fraction: f })
+        .collect()
+}
+
+/// How each record body is built (module docs, "Bodies"), in record order.
+pub fn body_plans(
+    spec: &ImpactSpec,
+    geometry: &ImpactGeometry,
+    warnings: &mut Vec<Warning>,
+) -> Result<Vec<BodyPlan>, CouplingError> {
+    let mut plans = Vec::new();
+    for (i, b) in spec.bodies.iter().enumerate() {
+        let layers = layers_of(b);
+        let mut specific_volume = 0.0;
+        for l in &layers {
+            let material = load(&l.material).map_err(|e| CouplingError::Material(e.to_string()))?;
+            let rho0 = material.eos.reference_density().ok_or_else(|| {
+                CouplingError::Material(format!("`{}` has no reference density", l.material))
+            })?;
+            specific_volume += l.mass_fraction / rho0;
+        }
+        let material_bulk_density = 1.0 / specific_volume;
+        let natural = (3.0 * b.m / (4.0 * std::f64::consts::PI * material_bulk_density)).cbrt();
+        let (radius, radius_from) = match (b.r_physical, b.r_physical_from) {
+            (Some(r), Some(PhysicalRadius::Density(_))) => (r, RadiusSource::Density),
+            (Some(r), _) => (r, RadiusSource::RPhysical),
+            (None, _) => (natural, RadiusSource::Materials),
+        };
+        let bulk_density = b.m / (4.0 / 3.0 * std::f64::consts::PI * radius.powi(3));
+        let density_scale = match radius_from {
+            RadiusSource::Materials => 1.0,
+            _ => bulk_density / material_bulk_density,
+        };
+        if !(1.0 / DENSITY_SCALE_WARNING..=DENSITY_SCALE_WARNING).contains(&density_scale) {
+            warnings.push(Warning {
+                index: Some(spec.index),
+                path: format!("records[{}].bodies[{i}]", spec.index),
+                message: format!(
+                    "the physical radius {radius:.4e} m gives a bulk density of {bulk_density:.1} kg/m³, \
+                     {density_scale:.3} times that of the layers' materials ({material_bulk_density:.1} kg/m³): \
+                     every material's ρ0 is scaled by that factor"
+                ),
+            });
+        }
+        plans.push(BodyPlan {
+            id: b.id.clone(),
+            role: if i == geometry.target { Role::Target } else { Role::Projectile },
+            m: spec.mass_to_record(b.m),
+            m_si: b.m,
+            r_recorded_si: b.r,
+            radius_si: radius,
+            radius_from,
+            layers,
+            water_mass_fraction: b.water_mass_fraction,
+            material_bulk_density,
+            bulk_density,
+            density_scale,
+            strengthless: radius > STRENGTH_REGIME_RADIUS,
+        });
+    }
+    Ok(plans)
+}
+
+/// The record's geometry with the radii built as physical radii (module docs, "Bodies").
+pub fn built_geometry(spec: &ImpactSpec, plans: &[BodyPlan]) -> Result<ImpactGeometry, CouplingError> {
+    let mut built = spec.clone();
+    for (b, plan) in built.bodies.iter_mut().zip(plans) {
+        b.r_physical = Some(plan.radius_si);
+    }
+    Ok(ImpactGeometry::from_spec(&built)?)
+}
+
+/// The particle count of a sphere of radius `radius` on the simple cubic lattice at `dx`.
+fn lattice_count(radius: f64, dx: f64) -> usize {
+    let one = [Layer { material: 0, density: 1.0, mass_fraction: 1.0 }];
+    lattice_body(&Shape::Sphere(radius), &one, Lattice::SimpleCubic, dx, CENTRED_BETWEEN_NODES).len()
+}
+
+/// The resolution the policy chose (module docs, "Resolution").
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ResolutionChoice {
+    pub spacing: f64,
+    /// N ≈ (V_t + V_p)/Δx³.
+    pub particles: usize,
+    pub small_body_particles: usize,
+}
+
+/// The spacing for `options`, or why no run can resolve the smaller body.
+pub fn choose_resolution(
+    plans: &[BodyPlan],
+    options: &CouplingOptions,
+    warnings: &mut Vec<Warning>,
+    index: usize,
+) -> Result<ResolutionChoice, String> {
+    let volume = |p: &BodyPlan| 4.0 / 3.0 * std::f64::consts::PI * p.radius_si.powi(3);
+    let total_volume: f64 = plans.iter().map(volume).sum();
+    let small = plans.iter().map(|p| p.radius_si).fold(f64::INFINITY, f64::min);
+    let estimate = |dx: f64| (total_volume / dx.powi(3)).round() as usize;
+    let mut dx = (total_volume / options.particles as f64).cbrt();
+    let mut count = lattice_count(small, dx);
+    // Shrink Δx until the lattice of the smaller body holds the minimum; the volume estimate
+    // guides each step, and 1% steps cover the lattice's rounding near the target.
+    while count < options.min_particles {
+        let step = (count.max(1) as f64 / options.min_particles as f64).cbrt().min(0.99);
+        dx *= step;
+        if estimate(dx) > options.max_particles {
+            return Err(format!(
+                "the smaller body (R = {small:.4e} m) needs at least {} particles, which takes about {} in all \
+                 at the same spacing: above the limit of {} (mass ratio {:.3e})",
+                options.min_particles,
+                estimate(dx),
+                options.max_particles,
+                plans.iter().map(|p| p.m_si).fold(f64::INFINITY, f64::min)
+                    / plans.iter().map(|p| p.m_si).fold(0.0, f64::max),
+            ));
+        }
+        count = lattice_count(small, dx);
+    }
+    let particles = estimate(dx);
+    if particles > options.particles.saturating_add(options.particles / 100) {
+        warnings.push(Warning {
+            index: Some(index),
+            path: String::new(),
+            message: format!(
+                "{} particles were asked for; the smaller body needs {} of its own, so the run has about {particles}",
+                options.particles, options.min_particles
+            ),
+        });
+    }
+    Ok(ResolutionChoice { spacing: dx, particles, small_body_particles: count })
+}
+
+/// The scenario of the SPH run and its settings (module docs).
+pub fn scenario(
+    encounter_id: &str,
+    spec: &ImpactSpec,
+    geometry: &ImpactGeometry,
+    plans: &[BodyPlan],
+    choice: &ResolutionChoice,
+    options: &CouplingOptions,
+) -> Result<(Scenario, SphSettings), CouplingError> {
+    let physical = &geometry.physical;
+    let (Some(speed), Some(b)) = (physical.impact_speed, physical.impact_parameter) else {
+        return Err(CouplingError::NoContact);
+    };
+    let collision_time = physical.radius_sum / speed;
+    let end_time = options.end_time_factor * collision_time;
+    let self_gravity = plans.iter().any(|p| p.radius_si > SELF_GRAVITY_SIZE);
+    let mut run = RunConfig::default();
+    if self_gravity {
+        run.self_gravity = Some(SelfGravity { gravitational_constant: spec.g_si, ..SelfGravity::default() });
+    }
+    let body = |name: &str, plan: &BodyPlan| ScenarioBody {
+        name: name.to_string(),
+        shape: Some(Shape::Sphere(plan.radius_si)),
+        material: None,
+        weibull: None,
+        layers: Some(
+            plan.layers
+                .iter()
+                .map(|l| ScenarioLayer {
+                    material: l.material.clone(),
+                    mass_fraction: l.mass_fraction,
+                    weibull: None,
+                })
+                .collect(),
+        ),
+        single_particle: None,
+        position: None,
+        velocity: None,
+        energy: 0.0,
+        strengthless: plan.strengthless,
+        density_scale: (plan.density_scale != 1.0).then_some(plan.density_scale),
+        lattice_phase: None,
+    };
+    let outputs = options.outputs.max(1);
+    let scenario = Scenario {
+        name: format!("encounter {encounter_id}"),
+        description: format!(
+            "Encounter record {} at physical size: v_imp = {speed:.6e} m/s, b = {b:.6e} m",
+            spec.index
+        ),
+        end_time,
+        output_times: (1..=outputs).map(|k| end_time * k as f64 / outputs as f64).collect(),
+        self_gravity: Some(self_gravity),
+        seed: 1,
+        water_materials: None,
+        equilibrium: None,
+        resolution: Resolution {
+            spacing: Some(choice.spacing),
+            particles: None,
+            lattice: Lattice::SimpleCubic,
+        },
+        run,
+        bodies: vec![body(TARGET, &plans[geometry.target]), body(PROJECTILE, &plans[geometry.projectile])],
+        impact: Some(ImpactPlacement {
+            target: TARGET.to_string(),
+            projectile: PROJECTILE.to_string(),
+            speed: ImpactSpeed::MetresPerSecond(speed),
+            direction: [-1.0, 0.0, 0.0],
+            impact_parameter: Some(b),
+            angle_deg: None,
+            offset_direction: [0.0, 1.0, 0.0],
+        }),
+    };
+    let settings = SphSettings {
+        particles_requested: options.particles,
+        particles: choice.particles,
+        max_particles: options.max_particles,
+        min_particles_small_body: options.min_particles,
+        small_body_particles: choice.small_body_particles,
+        spacing_si: choice.spacing,
+        self_gravity,
+        g_si: spec.g_si,
+        collision_time_si: collision_time,
+        end_time_factor: options.end_time_factor,
+        end_time_si: end_time,
+        mass_cut: options.mass_cut,
+        linking: Linking::DamageAware,
+    };
+    Ok((scenario, settings))
+}

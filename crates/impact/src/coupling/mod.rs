@@ -1,0 +1,506 @@
+//! The coupling: an N-body encounter record in, the bodies that leave the encounter out, in
+//! the record's frame and units (issue 5; DESIGN.md, "Data flow").
+//!
+//! ```text
+//! ImpactSpec --ImpactGeometry--> plan: no contact | scaling law | SPH scenario   (initial.rs)
+//!   SPH: Scenario::build -> run (the caller's loop or `resolve`) -> final particles
+//!        -> aggregates -> post-collision bodies + debris, rescaled to the record  (post_collision.rs)
+//!   scaling law: LS12's regime and largest remnant -> bodies + debris              (scaling_law.rs)
+//!   -> EncounterResult (serde; one JSON line per record)                           (result.rs)
+//! ```
+//!
+//! A flyby (`no_contact` on the recorded radii) gives back the two bodies unchanged with
+//! `model: "none"`: nothing is simulated. A record whose smaller body cannot be resolved
+//! under the particle limit is answered by the scaling law, with the `reason`.
+//!
+//! The HTTP service calls [`plan`] and then either has the answer or runs the
+//! [`SphPlan`]: [`SphPlan::build`] gives the initial conditions, its own loop (with progress
+//! and cancellation) runs them — or [`resolve`] does it all with an observer — and
+//! [`SphPlan::finish`] turns the final state into the [`EncounterResult`].
+
+pub mod initial;
+pub mod post_collision;
+pub mod result;
+pub mod scaling_law;
+
+pub use initial::{DEFAULT_END_TIME_FACTOR, DEFAULT_MIN_PARTICLES, DEFAULT_PARTICLES, HARD_PARTICLE_LIMIT};
+pub use result::*;
+
+use crate::encounter::{BodyId, ImpactSpec, Warning};
+use crate::fragments::FragmentError;
+use crate::geometry::{GeometryError, ImpactGeometry};
+use crate::run::{drive, RunEvent};
+use crate::scenario::{InitialConditions, Scenario, ScenarioError};
+use crate::statistics::{
+    leinhardt_stewart, Ba99Material, Collision, CompensatedSum, Ls12Prediction, MassCut, PeakEnergy,
+};
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+use sph::{Particles, RunEnd, Simulation, SphError};
+use std::ops::ControlFlow;
+use thiserror::Error;
+
+/// The model asked for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ModelChoice {
+    Sph,
+    ScalingLaw,
+}
+
+/// Every choice of the coupling, with its reason in [`initial`].
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct CouplingOptions {
+    pub model: ModelChoice,
+    /// Total particles asked for.
+    pub particles: usize,
+    /// The most a run may have (≤ [`HARD_PARTICLE_LIMIT`]).
+    pub max_particles: usize,
+    /// The smaller body's least count.
+    pub min_particles: usize,
+    /// The end time in collision times (R_t + R_p)/v_imp.
+    pub end_time_factor: f64,
+    /// Which aggregates become bodies ([`crate::statistics::MassCut`]: ≥ 10 particles).
+    pub mass_cut: MassCut,
+    /// Output times of the run (evenly spaced up to the end), for snapshots.
+    pub outputs: usize,
+}
+
+impl Default for CouplingOptions {
+    fn default() -> Self {
+        Self {
+            model: ModelChoice::Sph,
+            particles: DEFAULT_PARTICLES,
+            max_particles: HARD_PARTICLE_LIMIT,
+            min_particles: DEFAULT_MIN_PARTICLES,
+            end_time_factor: DEFAULT_END_TIME_FACTOR,
+            mass_cut: MassCut::default(),
+            outputs: 4,
+        }
+    }
+}
+
+impl CouplingOptions {
+    /// Refuses options no run can honour.
+    pub fn validate(&self) -> Result<(), CouplingError> {
+        let bad = |field: &'static str, reason: String| Err(CouplingError::Option { field, reason });
+        if self.max_particles > HARD_PARTICLE_LIMIT {
+            return bad(
+                "max_particles",
+                format!("must not exceed {HARD_PARTICLE_LIMIT} (got {})", self.max_particles),
+            );
+        }
+        if !(self.min_particles >= 8 && self.particles >= 2 * self.min_particles) {
+            return bad(
+                "particles",
+                format!(
+                    "need min_particles ≥ 8 and particles ≥ 2 min_particles (got {} and {})",
+                    self.min_particles, self.particles
+                ),
+            );
+        }
+        if self.particles > self.max_particles {
+            return bad(
+                "particles",
+                format!("must not exceed {} (got {})", self.max_particles, self.particles),
+            );
+        }
+        if !(self.end_time_factor.is_finite() && self.end_time_factor > 0.0) {
+            return bad(
+                "end_time_factor",
+                format!("must be positive and finite (got {})", self.end_time_factor),
+            );
+        }
+        Ok(())
+    }
+}
+
+/// Why a record could not be answered.
+#[derive(Debug, Error)]
+pub enum CouplingError {
+    #[error("{field}: {reason}")]
+    Option { field: &'static str, reason: String },
+    #[error(transparent)]
+    Geometry(#[from] GeometryError),
+    #[error("the bodies do not touch")]
+    NoContact,
+    #[error("material: {0}")]
+    Material(String),
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Sph(#[from] SphError),
+    #[error(transparent)]
+    Fragments(#[from] FragmentError),
+    #[error("the run was stopped at t = {time:e} s")]
+    Stopped { time: f64 },
+}
+
+/// What to do with a record.
+#[derive(Debug)]
+pub enum Plan {
+    /// No contact, or the scaling law: the result is ready.
+    Answered(Box<EncounterResult>),
+    /// An SPH run is needed.
+    Sph(Box<SphPlan>),
+}
+
+/// An SPH run to do, and everything needed to turn its end state into a result.
+#[derive(Clone, Debug)]
+pub struct SphPlan {
+    pub encounter_id: String,
+    pub spec: ImpactSpec,
+    /// At the radii built (the recorded part as the record has it).
+    pub geometry: ImpactGeometry,
+    pub plans: Vec<BodyPlan>,
+    pub settings: SphSettings,
+    pub scenario: Scenario,
+    pub options: CouplingOptions,
+    pub warnings: Vec<Warning>,
+}
+
+/// A body id as text: its name, else its hash.
+pub fn id_text(id: &BodyId) -> String {
+    match (&id.name, id.hash) {
+        (Some(name), _) => name.clone(),
+        (None, Some(hash)) => hash.to_string(),
+        (None, None) => "?".to_string(),
+    }
+}
+
+/// The record's id, or `A+B@t` from its bodies and time (`A+B#index` without a time).
+pub fn encounter_id(spec: &ImpactSpec) -> String {
+    if let Some(id) = &spec.id {
+        return id.clone();
+    }
+    let pair = format!("{}+{}", id_text(&spec.bodies[0].id), id_text(&spec.bodies[1].id));
+    match spec.t {
+        Some(t) => format!("{pair}@{t}"),
+        None => format!("{pair}#{}", spec.index),
+    }
+}
+
+/// Plans the answer to `spec` (module docs).
+pub fn plan(spec: &ImpactSpec, options: &CouplingOptions) -> Result<Plan, CouplingError> {
+    options.validate()?;
+    let recorded = ImpactGeometry::from_spec(spec)?;
+    let id = encounter_id(spec);
+    let mut warnings = Vec::new();
+    let plans = initial::body_plans(spec, &recorded, &mut warnings)?;
+    if !recorded.contact {
+        return Ok(Plan::Answered(Box::new(no_contact(id, spec, &recorded, plans, warnings))));
+    }
+    let geometry = initial::built_geometry(spec, &plans)?;
+    let fallback = match options.model {
+        ModelChoice::ScalingLaw => Some(None),
+        ModelChoice::Sph => match initial::choose_resolution(&plans, options, &mut warnings, spec.index) {
+            Ok(choice) => {
+                let (scenario, settings) = initial::scenario(&id, spec, &geometry, &plans, &choice, options)?;
+                return Ok(Plan::Sph(Box::new(SphPlan {
+                    encounter_id: id,
+                    spec: spec.clone(),
+                    geometry,
+                    plans,
+                    settings,
+                    scenario,
+                    options: *options,
+                    warnings,
+                })));
+            }
+            Err(reason) => Some(Some(reason)),
+        },
+    };
+    let reason = fallback.flatten();
+    Ok(Plan::Answered(Box::new(scaling_law::answer(id, spec, &geometry, plans, reason, warnings))))
+}
+
+impl SphPlan {
+    /// The run's initial conditions (this relaxes the bodies: the first cost of a run).
+    pub fn build(&self) -> Result<InitialConditions, CouplingError> {
+        Ok(self.scenario.build(&self.scenario.name)?)
+    }
+
+    /// The result from the run's end state `particles` (after `steps` steps at time `time`),
+    /// with the peak energies tracked during the run.
+    pub fn finish(
+        &self,
+        ic: &InitialConditions,
+        particles: &Particles,
+        peak: &PeakEnergy,
+        time: f64,
+        steps: u64,
+    ) -> Result<EncounterResult, CouplingError> {
+        post_collision::finish(self, ic, &post_collision::FinalState { particles, peak, time, steps })
+    }
+}
+
+/// Plans and answers `spec`, running the SPH simulation where one is needed; `observer` sees
+/// every step and output time and may stop the run (then [`CouplingError::Stopped`]).
+pub fn resolve(
+    spec: &ImpactSpec,
+    options: &CouplingOptions,
+    mut observer: impl FnMut(RunEvent) -> ControlFlow<()>,
+) -> Result<EncounterResult, CouplingError> {
+    let plan = match plan(spec, options)? {
+        Plan::Answered(result) => return Ok(*result),
+        Plan::Sph(plan) => plan,
+    };
+    let ic = plan.build()?;
+    let mut sim = Simulation::new(ic.particles.clone(), ic.materials.clone(), ic.config.clone(), ic.domain)?
+        .with_start_time(ic.start_time);
+    let mut peak = PeakEnergy::new(sim.particles());
+    let end = drive(&mut sim, &ic.output_times, 0, ic.end_time, |event| {
+        if let RunEvent::Step { sim, .. } = &event {
+            peak.update(sim.particles());
+        }
+        observer(event)
+    })?;
+    if end == RunEnd::Stopped {
+        return Err(CouplingError::Stopped { time: sim.time() });
+    }
+    plan.finish(&ic, sim.particles(), &peak, sim.time(), sim.steps())
+}
+
+/// The LS12 prediction for the physical geometry and the record's masses: radii as built,
+/// the target's bulk density, and the BA99 material of its most massive layer.
+pub fn ls12_prediction(geometry: &ImpactGeometry, plans: &[BodyPlan]) -> Result<Ls12Prediction, String> {
+    let (t, p) = (&plans[geometry.target], &plans[geometry.projectile]);
+    let main = t.layers.iter().max_by(|a, b| a.mass_fraction.total_cmp(&b.mass_fraction));
+    let collision = Collision {
+        target_mass: t.m_si,
+        projectile_mass: p.m_si,
+        target_radius: t.radius_si,
+        projectile_radius: p.radius_si,
+        impact_speed: geometry.physical.impact_speed.ok_or("no contact")?,
+        impact_parameter: geometry.physical.impact_parameter.ok_or("no contact")?,
+        target_density: t.bulk_density,
+        target_material: main.and_then(|l| Ba99Material::for_material_name(&l.material)),
+    };
+    leinhardt_stewart(&collision).map_err(|e| e.to_string())
+}
+
+/// A vector in the record's units from SI by `scale` (the record unit in SI).
+pub(crate) fn to_units(x: &Vector3<f64>, scale: f64) -> [f64; 3] {
+    (x / scale).into()
+}
+
+fn geometry_part(geometry: &ImpactGeometry) -> ResultGeometry {
+    ResultGeometry {
+        target: geometry.target,
+        projectile: geometry.projectile,
+        mass_ratio: geometry.mass_ratio,
+        recorded: geometry.recorded.clone(),
+        physical: geometry.physical.clone(),
+        orbit: geometry.orbit.clone(),
+    }
+}
+
+fn spec_part(spec: &ImpactSpec, plans: Vec<BodyPlan>, sph: Option<SphSettings>) -> ResultSpec {
+    ResultSpec {
+        index: spec.index,
+        record_id: spec.id.clone(),
+        record_type: spec.record_type,
+        t: spec.t,
+        units: spec.units,
+        g_si: spec.g_si,
+        bodies: plans,
+        sph,
+    }
+}
+
+/// A body of the output in both unit systems, from SI values.
+pub(crate) struct BodyValues {
+    pub id: String,
+    pub parents: Vec<BodyId>,
+    pub mass_from_parents: Vec<f64>,
+    pub m: f64,
+    pub r: f64,
+    pub x: Vector3<f64>,
+    pub v: Vector3<f64>,
+    pub water: f64,
+    pub spin: Option<Vector3<f64>>,
+    pub particles: Option<usize>,
+}
+
+pub(crate) fn body_out(spec: &ImpactSpec, b: BodyValues) -> PostCollisionBody {
+    let u = &spec.units;
+    let spin_unit = u.mass * u.length * u.length / u.time;
+    PostCollisionBody {
+        id: b.id,
+        parents: b.parents,
+        mass_from_parents_si: b.mass_from_parents,
+        m: spec.mass_to_record(b.m),
+        m_si: b.m,
+        r: b.r / u.length,
+        r_si: b.r,
+        x: to_units(&b.x, u.length),
+        x_si: b.x.into(),
+        v: to_units(&b.v, u.velocity()),
+        v_si: b.v.into(),
+        water_mass_fraction: if b.m > 0.0 { b.water / b.m } else { 0.0 },
+        water_m_si: b.water,
+        spin_angular_momentum: b.spin.map(|s| to_units(&s, spin_unit)),
+        spin_angular_momentum_si: b.spin.map(Into::into),
+        particles: b.particles,
+    }
+}
+
+/// Debris of mass `m` (kg) with `water` (kg) at centre of mass `x` moving at `v` (SI).
+pub(crate) fn debris_out(
+    spec: &ImpactSpec,
+    m: f64,
+    water: f64,
+    state: Option<(Vector3<f64>, Vector3<f64>)>,
+    particles: Option<usize>,
+) -> Debris {
+    let u = &spec.units;
+    Debris {
+        m: spec.mass_to_record(m),
+        m_si: m,
+        water_m_si: water,
+        x: state.map(|(x, _)| to_units(&x, u.length)),
+        x_si: state.map(|(x, _)| x.into()),
+        v: state.map(|(_, v)| to_units(&v, u.velocity())),
+        v_si: state.map(|(_, v)| v.into()),
+        particles,
+    }
+}
+
+fn vector_sum(terms: impl Iterator<Item = Vector3<f64>>) -> Vector3<f64> {
+    let mut s = [CompensatedSum::default(); 3];
+    for t in terms {
+        for k in 0..3 {
+            s[k].add(t[k]);
+        }
+    }
+    Vector3::new(s[0].value(), s[1].value(), s[2].value())
+}
+
+fn scalar_sum(terms: impl Iterator<Item = f64>) -> f64 {
+    let mut s = CompensatedSum::default();
+    for t in terms {
+        s.add(t);
+    }
+    s.value()
+}
+
+/// Input (the record) against output (bodies + debris), all compensated sums.
+pub(crate) fn conservation(
+    spec: &ImpactSpec,
+    bodies: &[PostCollisionBody],
+    debris: &Debris,
+    sph_momentum_drift: Option<f64>,
+    mass_rescaling: Option<Vec<MassRescaling>>,
+) -> Conservation {
+    let mass_in = scalar_sum(spec.bodies.iter().map(|b| b.m));
+    let water_in = scalar_sum(spec.bodies.iter().map(|b| b.m * b.water_mass_fraction));
+    let momentum_in = vector_sum(spec.bodies.iter().map(|b| b.v * b.m));
+    let v_com = momentum_in / mass_in;
+    let scale = scalar_sum(spec.bodies.iter().map(|b| b.m * (b.v - v_com).norm()));
+    let debris_v = debris.v_si.map(Vector3::from).unwrap_or_else(Vector3::zeros);
+    let mass_out = scalar_sum(bodies.iter().map(|b| b.m_si).chain([debris.m_si]));
+    let water_out = scalar_sum(bodies.iter().map(|b| b.water_m_si).chain([debris.water_m_si]));
+    let momentum_out =
+        vector_sum(bodies.iter().map(|b| Vector3::from(b.v_si) * b.m_si).chain([debris_v * debris.m_si]));
+    Conservation {
+        mass_in_si: mass_in,
+        mass_out_si: mass_out,
+        mass_relative_error: mass_out / mass_in - 1.0,
+        water_in_si: water_in,
+        water_out_si: water_out,
+        water_relative_error: if water_in > 0.0 {
+            (water_out - water_in).abs() / water_in
+        } else {
+            (water_out - water_in).abs()
+        },
+        momentum_in_si: momentum_in.into(),
+        momentum_out_si: momentum_out.into(),
+        momentum_relative_error: if scale > 0.0 {
+            (momentum_out - momentum_in).norm() / scale
+        } else {
+            (momentum_out - momentum_in).norm()
+        },
+        sph_momentum_drift,
+        mass_rescaling,
+    }
+}
+
+fn totals(
+    spec: &ImpactSpec,
+    bodies: &[PostCollisionBody],
+    debris: &Debris,
+    sph: Option<crate::statistics::ImpactStatistics>,
+) -> EncounterStatistics {
+    let total = scalar_sum(spec.bodies.iter().map(|b| b.m));
+    let initial = scalar_sum(spec.bodies.iter().map(|b| b.m * b.water_mass_fraction));
+    let in_bodies = scalar_sum(bodies.iter().map(|b| b.water_m_si));
+    let mut masses: Vec<f64> = bodies.iter().map(|b| b.m_si).collect();
+    masses.sort_by(|a, b| b.total_cmp(a));
+    EncounterStatistics {
+        water: WaterTotals {
+            initial_si: initial,
+            in_bodies_si: in_bodies,
+            in_debris_si: debris.water_m_si,
+            retained_fraction: if initial > 0.0 { in_bodies / initial } else { 0.0 },
+        },
+        largest_fraction: masses.first().map_or(0.0, |m| m / total),
+        second_largest_fraction: masses.get(1).map_or(0.0, |m| m / total),
+        bodies: bodies.len(),
+        sph,
+    }
+}
+
+/// A flyby: the two bodies as the record has them (their recorded radii too), nothing
+/// simulated.
+fn no_contact(
+    id: String,
+    spec: &ImpactSpec,
+    geometry: &ImpactGeometry,
+    plans: Vec<BodyPlan>,
+    warnings: Vec<Warning>,
+) -> EncounterResult {
+    let bodies: Vec<PostCollisionBody> = spec
+        .bodies
+        .iter()
+        .map(|b| {
+            body_out(
+                spec,
+                BodyValues {
+                    id: id_text(&b.id),
+                    parents: vec![b.id.clone()],
+                    mass_from_parents: vec![b.m],
+                    m: b.m,
+                    r: b.r,
+                    x: b.x,
+                    v: b.v,
+                    water: b.m * b.water_mass_fraction,
+                    spin: None,
+                    particles: None,
+                },
+            )
+        })
+        .collect();
+    let debris = debris_out(spec, 0.0, 0.0, None, None);
+    EncounterResult {
+        encounter_id: id,
+        model: Model::None,
+        reason: Some(format!(
+            "no contact: the pericentre {:.6e} m lies above R_t + R_p = {:.6e} m (recorded radii)",
+            geometry.orbit.conic.q, geometry.recorded.radius_sum
+        )),
+        statistics: Some(totals(spec, &bodies, &debris, None)),
+        conservation: conservation(spec, &bodies, &debris, None, None),
+        spec: spec_part(spec, plans, None),
+        geometry: geometry_part(geometry),
+        outcome: ResultOutcome {
+            class: EncounterClass::NoContact,
+            measured: None,
+            ls12: None,
+            ls12_error: None,
+        },
+        bodies,
+        debris,
+        run: None,
+        warnings,
+    }
+}

@@ -1,0 +1,323 @@
+//! Post-collision bodies: the bound aggregates of the SPH run's final state, in the
+//! record's frame and units (DESIGN.md, "Data flow": `Aggregates --> PostCollisionBodies`).
+//!
+//! # Which aggregates
+//!
+//! The aggregates ([`crate::fragments`]) of the damage-aware fragments: a fully damaged
+//! particle has no strength, so contact with its neighbours does not hold it, and only
+//! gravity may bind it (for strengthless bodies, D stays 0 and both variants agree). Every
+//! aggregate the mass cut admits (default: at least 10 particles,
+//! [`crate::statistics::MassCut`]: below ten a body's existence is resolution noise, one
+//! particle more or less changing its mass by over 10%) becomes a body; the rest is debris.
+//!
+//! # Masses: the record's, exactly
+//!
+//! The SPH bodies' masses differ from the record's by the lattice (a few per cent:
+//! [`super::initial`]), and their water by the lattice's resolution of the mantle. Each
+//! particle's mass is multiplied by the factor of its origin body and kind — rock or water:
+//! k = (record rock mass)/(SPH rock mass) of that body, and the same for water — so that the
+//! output (bodies + debris) holds exactly the record's masses and water (to the rounding of
+//! compensated sums). A remnant's composition by origin is kept; its mass changes by the same
+//! few per cent as its parents'. The factors are reported (`conservation.mass_rescaling`).
+//!
+//! # Positions and velocities
+//!
+//! The bodies are given at the record's time t: the pair's centre of mass there, plus the
+//! body's offset from the centre of mass of the whole final state (rescaled masses), rotated
+//! from SPH axes back into the record's frame, x_rec = Rᵀ (X − X_cm) + X_com(t) and the same
+//! for v ([`crate::geometry::ImpactGeometry::to_record`]). The offsets sum to zero with the
+//! output's masses, so the output's centre of mass and momentum are the record's to
+//! rounding; the run's own momentum drift is reported beside them. The state is that of
+//! contact + the simulated duration (`run.state_time`); an N-body code that wants the
+//! bodies at that time can move the centre of mass there itself.
+//!
+//! # Ids, radii, spins
+//!
+//! A body's `parents` are the input bodies it holds mass of; its id is their ids joined by
+//! `+`, then `#k` with k its rank by mass among the output bodies (`target+projectile#0`):
+//! the same run gives the same ids. `r` is the radius of the sphere of its volume Σ m/ρ at the
+//! final densities (physical: an N-body code that inflated the inputs' radii will want to
+//! inflate these alike). The spin angular momentum is Σ m (x − X) × (v − V) over its
+//! particles, about its own centre of mass.
+
+use super::result::{EncounterClass, EncounterResult, MassRescaling, Model, ResultOutcome, RunInfo};
+use super::{
+    body_out, conservation, debris_out, geometry_part, id_text, ls12_prediction, spec_part, totals,
+    BodyValues, CouplingError, SphPlan,
+};
+use crate::encounter::Warning;
+use crate::scenario::InitialConditions;
+use crate::statistics::{Analysis, CompensatedSum, PeakEnergy};
+use nalgebra::Vector3;
+use sph::Particles;
+
+/// The end of an SPH run.
+pub struct FinalState<'a> {
+    pub particles: &'a Particles,
+    pub peak: &'a PeakEnergy,
+    /// The time reached (s after first contact) and the steps taken.
+    pub time: f64,
+    pub steps: u64,
+}
+
+/// Compensated sums of mass, mass-weighted position and velocity, water and volume.
+#[derive(Clone, Default)]
+struct Sums {
+    particles: usize,
+    m: CompensatedSum,
+    mx: [CompensatedSum; 3],
+    mv: [CompensatedSum; 3],
+    water: CompensatedSum,
+    volume: CompensatedSum,
+    by_origin: [CompensatedSum; 2],
+}
+
+impl Sums {
+    fn add(&mut self, m: f64, x: &Vector3<f64>, v: &Vector3<f64>, water: bool, volume: f64, origin: usize) {
+        self.particles += 1;
+        self.m.add(m);
+        for k in 0..3 {
+            self.mx[k].add(m * x[k]);
+            self.mv[k].add(m * v[k]);
+        }
+        if water {
+            self.water.add(m);
+        }
+        self.volume.add(volume);
+        self.by_origin[origin].add(m);
+    }
+
+    fn centre(&self) -> (Vector3<f64>, Vector3<f64>) {
+        let m = self.m.value();
+        let x = Vector3::new(self.mx[0].value(), self.mx[1].value(), self.mx[2].value()) / m;
+        let v = Vector3::new(self.mv[0].value(), self.mv[1].value(), self.mv[2].value()) / m;
+        (x, v)
+    }
+}
+
+/// The rescaling factors (module docs, "Masses"), per scenario body (target 0, projectile
+/// 1) and kind (rock 0, water 1), from the initial particles; warnings where a kind the
+/// record has got no particle.
+fn rescaling(
+    plan: &SphPlan,
+    ic: &InitialConditions,
+    is_water: &[bool],
+    warnings: &mut Vec<Warning>,
+) -> [[Option<f64>; 2]; 2] {
+    let p = &ic.particles;
+    let mut sph = [[CompensatedSum::default(); 2]; 2];
+    for a in 0..p.len() {
+        sph[p.body[a] as usize][is_water[p.material[a] as usize] as usize].add(p.mass[a]);
+    }
+    let record = [plan.geometry.target, plan.geometry.projectile];
+    let mut out = [[None; 2]; 2];
+    for (sb, &ri) in record.iter().enumerate() {
+        let b = &plan.spec.bodies[ri];
+        let want = [b.m * (1.0 - b.water_mass_fraction), b.m * b.water_mass_fraction];
+        let have = [sph[sb][0].value(), sph[sb][1].value()];
+        for kind in 0..2 {
+            if have[kind] > 0.0 {
+                out[sb][kind] = Some(want[kind] / have[kind]);
+            } else if want[kind] > 0.0 {
+                warnings.push(Warning {
+                    index: Some(plan.spec.index),
+                    path: format!("records[{}].bodies[{ri}]", plan.spec.index),
+                    message: format!(
+                        "the lattice holds no {} particle of this body: its {:.4e} kg of {} are not in the output",
+                        ["rock", "water"][kind],
+                        want[kind],
+                        ["rock", "water"][kind]
+                    ),
+                });
+            }
+        }
+    }
+    out
+}
+
+/// The result of an SPH run from its end state.
+pub fn finish(
+    plan: &SphPlan,
+    ic: &InitialConditions,
+    end: &FinalState,
+) -> Result<EncounterResult, CouplingError> {
+    let spec = &plan.spec;
+    let geometry = &plan.geometry;
+    let mut warnings = plan.warnings.clone();
+    let mut analysis = Analysis::from_initial_conditions(ic);
+    analysis.cut = plan.options.mass_cut;
+    let analysed = analysis.analyse_with_sets(end.particles, end.peak)?;
+    let mut is_water = vec![false; ic.materials.len()];
+    for &m in &ic.water_materials {
+        is_water[m as usize] = true;
+    }
+    let k = rescaling(plan, ic, &is_water, &mut warnings);
+    let record = [geometry.target, geometry.projectile];
+    let p = end.particles;
+    let fragments = &analysed.fragments.damage_aware;
+    let aggregates = &analysed.aggregates.damage_aware;
+    let sph_total = {
+        let mut s = CompensatedSum::default();
+        p.mass.iter().for_each(|&m| s.add(m));
+        s.value()
+    };
+    // Admitted aggregates are a prefix: they are sorted by mass, and the cut is monotone
+    // in mass only for the fraction; the particle count is checked per aggregate.
+    let admitted: Vec<bool> = aggregates
+        .aggregates
+        .iter()
+        .map(|a| plan.options.mass_cut.admits(&a.properties, sph_total))
+        .collect();
+    let mut slot = vec![usize::MAX; aggregates.aggregates.len()];
+    let mut n_bodies = 0;
+    for (g, &ok) in admitted.iter().enumerate() {
+        if ok {
+            slot[g] = n_bodies;
+            n_bodies += 1;
+        }
+    }
+    let mass = |a: usize| -> f64 {
+        let factor = k[p.body[a] as usize][is_water[p.material[a] as usize] as usize].unwrap_or(0.0);
+        p.mass[a] * factor
+    };
+    let body_of = |a: usize| -> usize {
+        let g = aggregates.aggregate_of_fragment[fragments.fragment_of[a] as usize] as usize;
+        slot[g]
+    };
+    let mut all = Sums::default();
+    let mut sums = vec![Sums::default(); n_bodies];
+    let mut debris = Sums::default();
+    for a in 0..p.len() {
+        let m = mass(a);
+        let water = is_water[p.material[a] as usize];
+        let volume = p.mass[a] / p.density[a];
+        let origin = p.body[a] as usize;
+        all.add(m, &p.pos[a], &p.vel[a], water, volume, origin);
+        match body_of(a) {
+            usize::MAX => debris.add(m, &p.pos[a], &p.vel[a], water, volume, origin),
+            b => sums[b].add(m, &p.pos[a], &p.vel[a], water, volume, origin),
+        }
+    }
+    let (x_cm, v_cm) = all.centre();
+    let centres: Vec<(Vector3<f64>, Vector3<f64>)> = sums.iter().map(Sums::centre).collect();
+    let mut spins = vec![[CompensatedSum::default(); 3]; n_bodies];
+    for a in 0..p.len() {
+        let b = body_of(a);
+        if b == usize::MAX {
+            continue;
+        }
+        let (x, v) = centres[b];
+        let l = mass(a) * (p.pos[a] - x).cross(&(p.vel[a] - v));
+        for c in 0..3 {
+            spins[b][c].add(l[c]);
+        }
+    }
+    let rotation_back =
+        geometry.frame.as_ref().map(|f| f.rotation.transpose()).expect("a contact has a frame");
+    let bodies: Vec<_> = sums
+        .iter()
+        .zip(&centres)
+        .zip(&spins)
+        .enumerate()
+        .map(|(rank, ((s, (x, v)), spin))| {
+            let (x_rec, v_rec) = geometry.to_record(&(x - x_cm), &(v - v_cm));
+            let mut from = [0.0; 2];
+            for (sb, &ri) in record.iter().enumerate() {
+                from[ri] = s.by_origin[sb].value();
+            }
+            let parents: Vec<usize> = (0..2).filter(|&i| from[i] > 0.0).collect();
+            let label: Vec<String> = parents.iter().map(|&i| id_text(&spec.bodies[i].id)).collect();
+            let spin = Vector3::new(spin[0].value(), spin[1].value(), spin[2].value());
+            body_out(
+                spec,
+                BodyValues {
+                    id: format!("{}#{rank}", label.join("+")),
+                    parents: parents.iter().map(|&i| spec.bodies[i].id.clone()).collect(),
+                    mass_from_parents: parents.iter().map(|&i| from[i]).collect(),
+                    m: s.m.value(),
+                    r: (3.0 * s.volume.value() / (4.0 * std::f64::consts::PI)).cbrt(),
+                    x: x_rec,
+                    v: v_rec,
+                    water: s.water.value(),
+                    spin: Some(rotation_back * spin),
+                    particles: Some(s.particles),
+                },
+            )
+        })
+        .collect();
+    let debris_state = (debris.particles > 0).then(|| {
+        let (x, v) = debris.centre();
+        geometry.to_record(&(x - x_cm), &(v - v_cm))
+    });
+    let debris =
+        debris_out(spec, debris.m.value(), debris.water.value(), debris_state, Some(debris.particles));
+    let drift = momentum_drift(&ic.particles, p);
+    let rescaled = record_order(&k, geometry.target, geometry.projectile);
+    let conservation = conservation(spec, &bodies, &debris, Some(drift), Some(rescaled));
+    let measured = analysed.statistics.outcome.as_ref().map(|o| o.measured.damage_aware.clone());
+    let class = measured.as_ref().map(|m| EncounterClass::from(m.class)).unwrap_or(EncounterClass::Merger);
+    let (ls12, ls12_error) = match ls12_prediction(geometry, &plan.plans) {
+        Ok(ls) => (Some(ls), None),
+        Err(e) => (None, Some(e)),
+    };
+    let duration = end.time - ic.start_time;
+    let mut particles = vec![0; 2];
+    let mut sph_mass = vec![0.0; 2];
+    for (sb, &ri) in record.iter().enumerate() {
+        particles[ri] = ic.bodies[sb].particles;
+        sph_mass[ri] = ic.bodies[sb].mass;
+    }
+    let run = RunInfo {
+        total_particles: ic.particles.len(),
+        particles,
+        sph_mass_si: sph_mass,
+        start_time_si: ic.start_time,
+        end_time_si: end.time,
+        simulated_duration_si: duration,
+        simulated_duration: spec.time_to_record(duration),
+        state_time: geometry.physical.contact_time.map(|t| t + spec.time_to_record(duration)),
+        steps: end.steps,
+    };
+    Ok(EncounterResult {
+        encounter_id: plan.encounter_id.clone(),
+        model: Model::Sph,
+        reason: None,
+        statistics: Some(totals(spec, &bodies, &debris, Some(analysed.statistics))),
+        conservation,
+        spec: spec_part(spec, plan.plans.clone(), Some(plan.settings.clone())),
+        geometry: geometry_part(geometry),
+        outcome: ResultOutcome { class, measured, ls12, ls12_error },
+        bodies,
+        debris,
+        run: Some(run),
+        warnings,
+    })
+}
+
+/// The factors in the record's body order.
+fn record_order(k: &[[Option<f64>; 2]; 2], target: usize, projectile: usize) -> Vec<MassRescaling> {
+    let mut out = vec![MassRescaling { rock: None, water: None }; 2];
+    for (sb, ri) in [target, projectile].into_iter().enumerate() {
+        out[ri] = MassRescaling { rock: k[sb][0], water: k[sb][1] };
+    }
+    out
+}
+
+/// |p_end − p_start| / Σ m |v − V| at the start, in the run's own masses: the run's momentum
+/// accuracy on the scale of the momentum the impact moves.
+fn momentum_drift(start: &Particles, end: &Particles) -> f64 {
+    let momentum = |p: &Particles| {
+        let mut s = [CompensatedSum::default(); 3];
+        for a in 0..p.len() {
+            for k in 0..3 {
+                s[k].add(p.mass[a] * p.vel[a][k]);
+            }
+        }
+        Vector3::new(s[0].value(), s[1].value(), s[2].value())
+    };
+    let p0 = momentum(start);
+    let m0: f64 = start.mass.iter().sum();
+    let v0 = p0 / m0;
+    let scale: f64 = (0..start.len()).map(|a| start.mass[a] * (start.vel[a] - v0).norm()).sum();
+    (momentum(end) - p0).norm() / scale
+}

@@ -1,0 +1,220 @@
+//! The scaling-law answer (`model: "scaling-law"`), the flyby and the resolution policy's
+//! fallback, on records in REBOUND's layout (au, yr2pi, msun, G = 1) with inflated radii.
+//!
+//! Tolerances: the scaling law's output is built from the record's own numbers, so its
+//! masses and water are the record's to the rounding of a few compensated sums (1e-14), and
+//! its momentum and centre of mass too, relative to the impact's momentum scale
+//! Σ m |v − V_com| (the positions carry the 1 au offset, where the centre of mass of two
+//! bodies 1e5 m apart is known to ~1e-16 au · a few).
+
+mod coupling_support;
+
+use coupling_support::{sums, Pair, G_SI};
+use impact::coupling::{plan, resolve, CouplingOptions, EncounterClass, Model, ModelChoice, Plan};
+use std::ops::ControlFlow;
+
+const R_T: f64 = 150e3;
+const R_P: f64 = 100e3;
+
+/// A pair of planetesimals 150 km and 100 km in radius (30% and 10% water), recorded at 5×
+/// their radii and just overlapping there, closing at the speed that gives v_imp = `f` v_esc
+/// at physical contact, at `angle_deg` from the line of centres.
+fn pair(f: f64, angle_deg: f64) -> Pair {
+    let mut p = Pair {
+        target_radius: R_T,
+        projectile_radius: R_P,
+        target_water: 0.3,
+        projectile_water: 0.1,
+        inflation: 5.0,
+        separation: 0.999 * 5.0 * (R_T + R_P),
+        speed: 0.0,
+        angle_deg,
+        t: 12.5,
+    };
+    let (mt, mp) = p.masses();
+    let mu = G_SI * (mt + mp);
+    let v_esc2 = 2.0 * mu / (R_T + R_P);
+    p.speed = (f * f * v_esc2 - 2.0 * mu * (1.0 / (R_T + R_P) - 1.0 / p.separation)).sqrt();
+    p
+}
+
+fn scaling_law() -> CouplingOptions {
+    CouplingOptions { model: ModelChoice::ScalingLaw, ..CouplingOptions::default() }
+}
+
+fn answer(p: &Pair, options: &CouplingOptions) -> impact::coupling::EncounterResult {
+    resolve(&p.spec(), options, |_| ControlFlow::Continue(())).unwrap()
+}
+
+/// Mass, water, momentum and centre of mass, summed in the test from bodies and debris.
+fn check_conservation(p: &Pair, r: &impact::coupling::EncounterResult) {
+    let spec = p.spec();
+    let s = sums(&spec, r);
+    assert!((s.mass_out / s.mass_in - 1.0).abs() < 1e-14, "mass {} vs {}", s.mass_out, s.mass_in);
+    assert!((s.water_out / s.water_in - 1.0).abs() < 1e-14, "water {} vs {}", s.water_out, s.water_in);
+    let dp = (s.momentum_out - s.momentum_in).norm() / s.momentum_scale;
+    assert!(dp < 1e-12, "momentum off by {dp:e} of its scale");
+    let dx = (s.com_out - s.com_in).norm();
+    assert!(dx < 1e-14, "centre of mass off by {dx:e} au");
+}
+
+/// A slow head-on hit (0.95 v_esc) merges: one body with everything, at the centre of mass,
+/// spinning with the orbit's angular momentum.
+#[test]
+fn slow_head_on_merges() {
+    let p = pair(0.95, 0.0);
+    let r = answer(&p, &scaling_law());
+    assert_eq!(r.model, Model::ScalingLaw);
+    assert!(r.reason.is_none());
+    assert_eq!(r.outcome.class, EncounterClass::Merger);
+    assert_eq!(r.bodies.len(), 1);
+    assert_eq!(r.debris.m_si, 0.0);
+    let v = r.geometry.physical.v_imp_over_v_esc.unwrap();
+    assert!((v - 0.95).abs() < 1e-3, "v_imp/v_esc = {v}");
+    let b = &r.bodies[0];
+    assert_eq!(b.parents.len(), 2);
+    assert_eq!(b.id, "planetesimal-7+planetesimal-12#0");
+    check_conservation(&p, &r);
+}
+
+/// A fast head-on hit at 8 v_esc is beyond Q'*_RD: the largest remnant is LS12's fraction
+/// of the total, the rest is debris that takes the water first.
+#[test]
+fn fast_head_on_erodes_and_the_debris_takes_the_water() {
+    let p = pair(8.0, 0.0);
+    let r = answer(&p, &scaling_law());
+    let ls = r.outcome.ls12.as_ref().unwrap();
+    assert!(
+        matches!(r.outcome.class, EncounterClass::Erosion | EncounterClass::SuperCatastrophic),
+        "{:?}",
+        r.outcome.class
+    );
+    assert!(ls.largest_fraction < R_T.powi(3) / (R_T.powi(3) + R_P.powi(3)));
+    let s = sums(&p.spec(), &r);
+    let lr = &r.bodies[0];
+    assert!((lr.m_si / s.mass_in - ls.largest_fraction).abs() < 1e-14);
+    // The debris outweighs the water here, so it holds all of it and the remnant none.
+    assert!(r.debris.m_si > s.water_in);
+    assert!((r.debris.water_m_si / s.water_in - 1.0).abs() < 1e-14);
+    assert!(lr.water_m_si.abs() <= 1e-14 * s.water_in);
+    check_conservation(&p, &r);
+}
+
+/// A graze at b = 0.8 > b_crit = R_t/(R_t + R_p) = 0.6 and 1.4 v_esc is hit-and-run: both
+/// bodies leave intact, receding along the mirror image of the inbound orbit.
+#[test]
+fn graze_is_hit_and_run() {
+    let p = pair(1.4, 53.13);
+    let r = answer(&p, &scaling_law());
+    assert_eq!(r.outcome.class, EncounterClass::HitAndRun, "{:#?}", r.outcome.ls12);
+    assert_eq!(r.bodies.len(), 2);
+    let spec = p.spec();
+    let (t, pr) = (&r.bodies[0], &r.bodies[1]);
+    assert_eq!(t.m_si, spec.bodies[0].m);
+    assert_eq!(pr.m_si, spec.bodies[1].m);
+    let dx = nalgebra::Vector3::from(pr.x_si) - nalgebra::Vector3::from(t.x_si);
+    let dv = nalgebra::Vector3::from(pr.v_si) - nalgebra::Vector3::from(t.v_si);
+    let rsum = r.geometry.recorded.radius_sum;
+    assert!((dx.norm() / rsum - 1.0).abs() < 1e-9, "separation {} vs R_sum {rsum}", dx.norm());
+    assert!(dx.dot(&dv) > 0.0, "receding");
+    // Energy and angular momentum of the relative orbit are those of the record.
+    let (r0, v0) = (spec.bodies[1].x - spec.bodies[0].x, spec.bodies[1].v - spec.bodies[0].v);
+    let mu = spec.g_si * (spec.bodies[0].m + spec.bodies[1].m);
+    let energy =
+        |r: nalgebra::Vector3<f64>, v: nalgebra::Vector3<f64>| 0.5 * v.norm_squared() - mu / r.norm();
+    assert!((energy(dx, dv) / energy(r0, v0) - 1.0).abs() < 1e-9);
+    assert!((dx.cross(&dv) - r0.cross(&v0)).norm() < 1e-9 * r0.cross(&v0).norm());
+    check_conservation(&p, &r);
+}
+
+/// A flyby misses on the recorded radii: `model: "none"`, the two bodies unchanged.
+#[test]
+fn flyby_returns_the_bodies_unchanged() {
+    let mut p = pair(3.0, 80.0);
+    p.separation = 3.0 * 5.0 * (R_T + R_P);
+    let spec = p.spec();
+    let r = answer(&p, &CouplingOptions::default());
+    assert_eq!(r.model, Model::None);
+    assert_eq!(r.outcome.class, EncounterClass::NoContact);
+    assert!(!r.geometry.recorded.contact && r.geometry.recorded.impact_speed.is_none());
+    assert_eq!(r.bodies.len(), 2);
+    for (out, inp) in r.bodies.iter().zip(&spec.bodies) {
+        assert_eq!(out.m_si, inp.m);
+        assert_eq!(out.r_si, inp.r);
+        assert_eq!(nalgebra::Vector3::from(out.x_si), inp.x);
+        assert_eq!(nalgebra::Vector3::from(out.v_si), inp.v);
+        assert_eq!(out.parents, vec![inp.id.clone()]);
+    }
+    assert!(r.run.is_none());
+}
+
+/// A 3 km projectile on a 150 km target (mass ratio 8e-6) would need 50 (150/3)³ ≈ 6e6
+/// particles for 50 of its own: above the limit, so the scaling law answers, saying why. A
+/// 15 km one (volume ratio 1e-3) holds ~20 of 20,000 and needs ~50,000 in all: within the
+/// limit, so the count is raised, with a warning.
+#[test]
+fn unresolvable_projectile_falls_back_to_the_scaling_law() {
+    let mut p = pair(1.2, 30.0);
+    p.projectile_radius = 3e3;
+    let r = answer(&p, &CouplingOptions::default());
+    assert_eq!(r.model, Model::ScalingLaw);
+    let reason = r.reason.as_deref().unwrap();
+    assert!(reason.contains("smaller body") && reason.contains("200000"), "{reason}");
+    check_conservation(&p, &r);
+
+    let mut p = pair(1.2, 30.0);
+    p.projectile_radius = 15e3;
+    match plan(&p.spec(), &CouplingOptions::default()).unwrap() {
+        Plan::Sph(sph) => {
+            let s = &sph.settings;
+            assert!(s.small_body_particles >= 50, "{s:?}");
+            assert!((45_000..70_000).contains(&s.particles), "{s:?}");
+            assert!(sph.warnings.iter().any(|w| w.message.contains("particles were asked for")));
+        }
+        Plan::Answered(r) => panic!("answered by {:?}: {:?}", r.model, r.reason),
+    }
+}
+
+/// The result carries the keys the issue names, and the inflated radii are reconciled as
+/// documented: the physical radius kept, the density scale reported.
+#[test]
+fn result_shape_and_physical_radii() {
+    let p = pair(1.2, 30.0);
+    let r = answer(&p, &scaling_law());
+    let json = serde_json::to_value(&r).unwrap();
+    for key in [
+        "encounter_id",
+        "model",
+        "spec",
+        "geometry",
+        "outcome",
+        "statistics",
+        "bodies",
+        "debris",
+        "conservation",
+        "warnings",
+    ] {
+        assert!(json.get(key).is_some(), "missing {key}");
+    }
+    assert_eq!(json["model"], "scaling-law");
+    assert_eq!(json["encounter_id"], "planetesimal-7+planetesimal-12@12.5");
+    for part in ["recorded", "physical"] {
+        for key in
+            ["impact_speed", "impact_angle_deg", "b_over_rsum", "v_imp_over_v_esc", "contact_time", "contact"]
+        {
+            assert!(json["geometry"][part].get(key).is_some(), "geometry.{part}.{key}");
+        }
+    }
+    for key in ["m", "m_SI", "r", "r_SI", "x", "x_SI", "v", "v_SI", "water_mass_fraction", "id", "parents"] {
+        assert!(json["bodies"][0].get(key).is_some(), "bodies[0].{key}");
+    }
+    for (b, radius) in r.spec.bodies.iter().zip([R_T, R_P]) {
+        assert!((b.radius_si / radius - 1.0).abs() < 1e-12, "{} vs {radius}", b.radius_si);
+        // The record's bulk density is the materials' own (the test builds it so).
+        assert!((b.density_scale - 1.0).abs() < 1e-9, "{}", b.density_scale);
+    }
+    // Physical contact is at 250 km, recorded at 1250 km: the physical speed is higher.
+    let (rec, phys) = (&r.geometry.recorded, &r.geometry.physical);
+    assert!(phys.impact_speed.unwrap() > rec.impact_speed.unwrap());
+    assert!((phys.b_over_rsum.unwrap() - rec.b_over_rsum.unwrap()).abs() < 1e-12);
+}
