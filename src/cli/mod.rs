@@ -2,6 +2,7 @@
 //! errors go to stderr with a non-zero exit status.
 
 mod bench;
+mod encounter;
 mod eos;
 mod run;
 
@@ -23,19 +24,25 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Runs a scenario file: snapshots, damage pictures, checkpoint and summary in --out.
     Run(run::RunArgs),
+    /// Answers N-body encounter records (SPH or scaling law): one JSON result line per record.
+    Encounter(encounter::EncounterArgs),
 }
 
 /// Parses the command line, runs the command, prints its JSON.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Eos(args) => eos::run(&args),
-        Command::Bench(args) => bench::run(&args),
-        Command::Run(args) => run::run(&args),
+        Command::Eos(args) => eos::run(&args).map(Some),
+        Command::Bench(args) => bench::run(&args).map(Some),
+        Command::Run(args) => run::run(&args).map(Some),
+        // Prints its own lines, one per record, as each finishes.
+        Command::Encounter(args) => encounter::run(&args).map(|()| None),
     };
     match result {
         Ok(json) => {
-            println!("{}", serde_json::to_string_pretty(&json).expect("JSON values always serialise"));
+            if let Some(json) = json {
+                println!("{}", serde_json::to_string_pretty(&json).expect("JSON values always serialise"));
+            }
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -43,6 +50,16 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Runs `f` on a rayon pool of `threads` workers (default: all cores).
+pub(crate) fn with_threads<T: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> anyhow::Result<T> + Send,
+) -> anyhow::Result<T> {
+    let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    anyhow::ensure!(threads >= 1, "--threads must be at least 1");
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build()?.install(f)
 }
 
 /// The process's peak resident set (VmHWM in /proc/self/status), where Linux reports it.

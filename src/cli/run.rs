@@ -110,13 +110,10 @@ const CHECKPOINT: &str = "checkpoint.bin";
 const SUMMARY: &str = "summary.json";
 
 pub fn run(args: &RunArgs) -> anyhow::Result<serde_json::Value> {
-    let threads = args.threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
-    anyhow::ensure!(threads >= 1, "--threads must be at least 1");
     if let Some(t) = args.end_time {
         anyhow::ensure!(t.is_finite() && t > 0.0, "--end-time must be positive and finite (got {t})");
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
-    pool.install(|| match &args.resume {
+    crate::cli::with_threads(args.threads, || match &args.resume {
         Some(dir) => resume(dir, args.end_time),
         None => fresh(
             args.scenario.as_deref().expect("clap requires a scenario"),
@@ -126,14 +123,33 @@ pub fn run(args: &RunArgs) -> anyhow::Result<serde_json::Value> {
     })
 }
 
+/// A finished run: the summary as written to `summary.json`, and the final state.
+pub(crate) struct Finished {
+    pub summary: serde_json::Value,
+    pub sim: Simulation,
+    pub peak: PeakEnergy,
+}
+
 fn fresh(scenario_path: &Path, out: &Path, end_time: Option<f64>) -> anyhow::Result<serde_json::Value> {
     let text =
         std::fs::read_to_string(scenario_path).with_context(|| format!("{}", scenario_path.display()))?;
     let origin = scenario_path.display().to_string();
     let scenario = Scenario::from_toml_str(&text, &origin)?;
     let ic = scenario.build(&origin)?;
+    Ok(run_in(out, &text, &ic, end_time)?.summary)
+}
+
+/// Runs the initial conditions `ic` of the scenario written as `text` in `out`: snapshots,
+/// pictures, checkpoints and `summary.json`, as `collide run` writes them (the scenario text
+/// is kept beside them, so `collide run --resume` can continue the run).
+pub(crate) fn run_in(
+    out: &Path,
+    text: &str,
+    ic: &InitialConditions,
+    end_time: Option<f64>,
+) -> anyhow::Result<Finished> {
     std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
-    std::fs::write(out.join(SCENARIO_COPY), &text)?;
+    std::fs::write(out.join(SCENARIO_COPY), text)?;
     let config = ic.config.clone();
     let sim = Simulation::new(ic.particles.clone(), ic.materials.clone(), config, ic.domain)?
         .with_start_time(ic.start_time);
@@ -161,7 +177,7 @@ fn fresh(scenario_path: &Path, out: &Path, end_time: Option<f64>) -> anyhow::Res
         outcome: None,
     };
     let peak = PeakEnergy::new(sim.particles());
-    continue_run(out, &ic, sim, 0, peak, summary, end_time)
+    continue_run(out, ic, sim, 0, peak, summary, end_time)
 }
 
 fn resume(dir: &Path, end_time: Option<f64>) -> anyhow::Result<serde_json::Value> {
@@ -174,7 +190,7 @@ fn resume(dir: &Path, end_time: Option<f64>) -> anyhow::Result<serde_json::Value
     let summary: Summary = serde_json::from_str(&std::fs::read_to_string(dir.join(SUMMARY))?)?;
     let sim = Simulation::from_checkpoint(state.checkpoint)?;
     let peak = PeakEnergy::from_by_id(state.peak_energy);
-    continue_run(dir, &ic, sim, state.next_output, peak, summary, end_time)
+    Ok(continue_run(dir, &ic, sim, state.next_output, peak, summary, end_time)?.summary)
 }
 
 fn time_label(t: f64, end_time: f64) -> String {
@@ -193,7 +209,7 @@ fn continue_run(
     mut peak: PeakEnergy,
     mut summary: Summary,
     end_time: Option<f64>,
-) -> anyhow::Result<serde_json::Value> {
+) -> anyhow::Result<Finished> {
     let end = end_time.unwrap_or(ic.end_time);
     let analysis = Analysis::from_initial_conditions(ic);
     summary.end_time = end;
@@ -292,7 +308,7 @@ fn continue_run(
     if let Some(e) = &summary.error {
         anyhow::bail!("run failed at t = {:e} s: {e}", summary.time);
     }
-    Ok(serde_json::to_value(&summary)?)
+    Ok(Finished { summary: serde_json::to_value(&summary)?, sim, peak })
 }
 
 fn write_summary(out: &Path, summary: &Summary) -> anyhow::Result<()> {

@@ -331,3 +331,54 @@ pub fn scenario(
     };
     Ok((scenario, settings))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::coupling::{plan, Plan};
+    use crate::encounter::parse_batch;
+
+    /// Two 150 km and 100 km bodies touching head-on at 300 m/s, in SI.
+    const RECORD: &str = r#"{"record_type": "collision", "units": {"length": "m", "time": "s", "mass": "kg"},
+        "bodies": [
+          {"name": "a", "m": 3.4e19, "r": 150e3, "x": [0, 0, 0], "v": [0, 0, 0], "water_mass_fraction": 0.3},
+          {"name": "b", "m": 9.5e18, "r": 100e3, "x": [249e3, 0, 0], "v": [-300, 0, 0]}]}"#;
+
+    fn sph_plan() -> crate::coupling::SphPlan {
+        let batch = parse_batch(RECORD).unwrap();
+        let spec = batch.specs().next().unwrap().clone();
+        match plan(&spec, &CouplingOptions { particles: 500, ..CouplingOptions::default() }).unwrap() {
+            Plan::Sph(p) => *p,
+            Plan::Answered(r) => panic!("{:?}", r.reason),
+        }
+    }
+
+    /// The scenario survives TOML (so `collide run --resume` can rebuild it), and its
+    /// bodies are what the module docs say: natural radii from the materials (the record's
+    /// `r` is not a physical radius), basalt under ice by the water fraction, strengthless
+    /// above 1 km, gravity on with the record's G.
+    #[test]
+    fn the_scenario_round_trips_through_toml() {
+        let p = sph_plan();
+        let text = toml::to_string(&p.scenario).unwrap();
+        let back = Scenario::from_toml_str(&text, "round trip").unwrap();
+        assert_eq!(back, p.scenario);
+        let a = &p.plans[0];
+        assert_eq!(a.radius_from, RadiusSource::Materials);
+        let natural = (3.0 * 3.4e19 * (0.7 / 2700.0 + 0.3 / 917.0) / (4.0 * std::f64::consts::PI)).cbrt();
+        assert!((a.radius_si / natural - 1.0).abs() < 1e-12);
+        assert_eq!(a.density_scale, 1.0);
+        assert_eq!(a.layers.iter().map(|l| l.material.as_str()).collect::<Vec<_>>(), ["basalt", "ice"]);
+        assert_eq!(p.plans[1].layers.len(), 1);
+        assert!(a.strengthless && p.plans[1].strengthless);
+        assert!(p.settings.self_gravity);
+        assert_eq!(
+            p.scenario.run.self_gravity.unwrap().gravitational_constant,
+            crate::encounter::REBOUND_G_SI
+        );
+        assert!(
+            (p.settings.end_time_si / p.settings.collision_time_si - DEFAULT_END_TIME_FACTOR).abs() < 1e-12
+        );
+        assert!(p.settings.small_body_particles >= DEFAULT_MIN_PARTICLES);
+    }
+}

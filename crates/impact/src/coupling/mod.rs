@@ -366,14 +366,26 @@ pub(crate) fn debris_out(
     }
 }
 
-fn vector_sum(terms: impl Iterator<Item = Vector3<f64>>) -> Vector3<f64> {
-    let mut s = [CompensatedSum::default(); 3];
-    for t in terms {
-        for k in 0..3 {
-            s[k].add(t[k]);
+/// A compensated sum of vectors, component by component.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct VectorSum([CompensatedSum; 3]);
+
+impl VectorSum {
+    pub fn add(&mut self, v: &Vector3<f64>) {
+        for (s, x) in self.0.iter_mut().zip(v.iter()) {
+            s.add(*x);
         }
     }
-    Vector3::new(s[0].value(), s[1].value(), s[2].value())
+
+    pub fn value(&self) -> Vector3<f64> {
+        Vector3::new(self.0[0].value(), self.0[1].value(), self.0[2].value())
+    }
+}
+
+fn vector_sum(terms: impl Iterator<Item = Vector3<f64>>) -> Vector3<f64> {
+    let mut s = VectorSum::default();
+    terms.for_each(|t| s.add(&t));
+    s.value()
 }
 
 fn scalar_sum(terms: impl Iterator<Item = f64>) -> f64 {

@@ -5,7 +5,14 @@
 //!
 //! The aggregates ([`crate::fragments`]) of the damage-aware fragments: a fully damaged
 //! particle has no strength, so contact with its neighbours does not hold it, and only
-//! gravity may bind it (for strengthless bodies, D stays 0 and both variants agree). Every
+//! gravity may bind it. A particle of a fluid (strengthless) material has no strength
+//! either, for the same reason, so it counts as fully damaged here: a strengthless body's
+//! remnants are what gravity binds, particle by particle (the aggregate growth, most bound
+//! first, is then the iterative bound-mass search of SPH impact studies). Linked by contact
+//! instead, a fluid body's ejecta stay one friends-of-friends fragment as long as they are a
+//! continuous stream — many collision times — and an escaping stream would count as part of
+//! the remnant it leaves (a 3 v_esc head-on hit of 150 and 100 km bodies measured as a
+//! perfect merger after 5 collision times, where LS12 predict M_lr/M_tot = 0.47). Every
 //! aggregate the mass cut admits (default: at least 10 particles,
 //! [`crate::statistics::MassCut`]: below ten a body's existence is resolution noise, one
 //! particle more or less changing its mass by over 10%) becomes a body; the rest is debris.
@@ -43,13 +50,13 @@
 use super::result::{EncounterClass, EncounterResult, MassRescaling, Model, ResultOutcome, RunInfo};
 use super::{
     body_out, conservation, debris_out, geometry_part, id_text, ls12_prediction, spec_part, totals,
-    BodyValues, CouplingError, SphPlan,
+    BodyValues, CouplingError, SphPlan, VectorSum,
 };
 use crate::encounter::Warning;
 use crate::scenario::InitialConditions;
 use crate::statistics::{Analysis, CompensatedSum, PeakEnergy};
 use nalgebra::Vector3;
-use sph::Particles;
+use sph::{Particles, Rheology};
 
 /// The end of an SPH run.
 pub struct FinalState<'a> {
@@ -65,8 +72,8 @@ pub struct FinalState<'a> {
 struct Sums {
     particles: usize,
     m: CompensatedSum,
-    mx: [CompensatedSum; 3],
-    mv: [CompensatedSum; 3],
+    mx: VectorSum,
+    mv: VectorSum,
     water: CompensatedSum,
     volume: CompensatedSum,
     by_origin: [CompensatedSum; 2],
@@ -76,10 +83,8 @@ impl Sums {
     fn add(&mut self, m: f64, x: &Vector3<f64>, v: &Vector3<f64>, water: bool, volume: f64, origin: usize) {
         self.particles += 1;
         self.m.add(m);
-        for k in 0..3 {
-            self.mx[k].add(m * x[k]);
-            self.mv[k].add(m * v[k]);
-        }
+        self.mx.add(&(m * x));
+        self.mv.add(&(m * v));
         if water {
             self.water.add(m);
         }
@@ -89,15 +94,13 @@ impl Sums {
 
     fn centre(&self) -> (Vector3<f64>, Vector3<f64>) {
         let m = self.m.value();
-        let x = Vector3::new(self.mx[0].value(), self.mx[1].value(), self.mx[2].value()) / m;
-        let v = Vector3::new(self.mv[0].value(), self.mv[1].value(), self.mv[2].value()) / m;
-        (x, v)
+        (self.mx.value() / m, self.mv.value() / m)
     }
 }
 
-/// The rescaling factors (module docs, "Masses"), per scenario body (target 0, projectile
-/// 1) and kind (rock 0, water 1), from the initial particles; warnings where a kind the
-/// record has got no particle.
+/// The rescaling factors (module docs, "Masses"), per scenario body (target 0, projectile 1)
+/// and kind (rock 0, water 1), from the initial particles; warnings where a kind the record
+/// has got no particle.
 fn rescaling(
     plan: &SphPlan,
     ic: &InitialConditions,
@@ -146,7 +149,7 @@ pub fn finish(
     let mut warnings = plan.warnings.clone();
     let mut analysis = Analysis::from_initial_conditions(ic);
     analysis.cut = plan.options.mass_cut;
-    let analysed = analysis.analyse_with_sets(end.particles, end.peak)?;
+    let analysed = analysis.analyse_with_sets(&fluid_as_damaged(end.particles, ic), end.peak)?;
     let mut is_water = vec![false; ic.materials.len()];
     for &m in &ic.water_materials {
         is_water[m as usize] = true;
@@ -200,17 +203,14 @@ pub fn finish(
     }
     let (x_cm, v_cm) = all.centre();
     let centres: Vec<(Vector3<f64>, Vector3<f64>)> = sums.iter().map(Sums::centre).collect();
-    let mut spins = vec![[CompensatedSum::default(); 3]; n_bodies];
+    let mut spins = vec![VectorSum::default(); n_bodies];
     for a in 0..p.len() {
         let b = body_of(a);
         if b == usize::MAX {
             continue;
         }
         let (x, v) = centres[b];
-        let l = mass(a) * (p.pos[a] - x).cross(&(p.vel[a] - v));
-        for c in 0..3 {
-            spins[b][c].add(l[c]);
-        }
+        spins[b].add(&(mass(a) * (p.pos[a] - x).cross(&(p.vel[a] - v))));
     }
     let rotation_back =
         geometry.frame.as_ref().map(|f| f.rotation.transpose()).expect("a contact has a frame");
@@ -227,7 +227,7 @@ pub fn finish(
             }
             let parents: Vec<usize> = (0..2).filter(|&i| from[i] > 0.0).collect();
             let label: Vec<String> = parents.iter().map(|&i| id_text(&spec.bodies[i].id)).collect();
-            let spin = Vector3::new(spin[0].value(), spin[1].value(), spin[2].value());
+            let spin = spin.value();
             body_out(
                 spec,
                 BodyValues {
@@ -294,6 +294,18 @@ pub fn finish(
     })
 }
 
+/// `p` with every particle of a fluid material fully damaged (module docs, "Which
+/// aggregates"), for the damage-aware linking.
+fn fluid_as_damaged(p: &Particles, ic: &InitialConditions) -> Particles {
+    let mut out = p.clone();
+    for a in 0..out.len() {
+        if ic.materials[out.material[a] as usize].rheology == Rheology::Fluid {
+            out.damage_cbrt[a] = 1.0;
+        }
+    }
+    out
+}
+
 /// The factors in the record's body order.
 fn record_order(k: &[[Option<f64>; 2]; 2], target: usize, projectile: usize) -> Vec<MassRescaling> {
     let mut out = vec![MassRescaling { rock: None, water: None }; 2];
@@ -307,13 +319,9 @@ fn record_order(k: &[[Option<f64>; 2]; 2], target: usize, projectile: usize) -> 
 /// accuracy on the scale of the momentum the impact moves.
 fn momentum_drift(start: &Particles, end: &Particles) -> f64 {
     let momentum = |p: &Particles| {
-        let mut s = [CompensatedSum::default(); 3];
-        for a in 0..p.len() {
-            for k in 0..3 {
-                s[k].add(p.mass[a] * p.vel[a][k]);
-            }
-        }
-        Vector3::new(s[0].value(), s[1].value(), s[2].value())
+        let mut s = VectorSum::default();
+        (0..p.len()).for_each(|a| s.add(&(p.mass[a] * p.vel[a])));
+        s.value()
     };
     let p0 = momentum(start);
     let m0: f64 = start.mass.iter().sum();

@@ -1,0 +1,153 @@
+//! SPH runs of encounter records end to end, at low resolution: a REBOUND batch (au, yr2pi,
+//! msun, G = 1, inflated radii with `r_physical` and `density`) with a merger, its
+//! duplicate and a flyby; and an oblique fast impact that erodes the target and returns
+//! several bodies and debris. Conservation is summed here from the returned bodies and
+//! debris, not read from the result's own block.
+//!
+//! Tolerances, from the method:
+//! - mass and water: the output is the run's particles with masses rescaled to the record's
+//!   per origin body and kind, summed compensated, so it holds the record's masses to a few
+//!   ulp: 1e-14;
+//! - momentum: the output velocities are offsets from the run's centre of mass (rescaled
+//!   masses) plus the record's V_com, so Σ m v is the record's to rounding — 1e-12 of the
+//!   impact's momentum scale Σ m |v − V_com| (the heliocentric 30 km/s against ~100 m/s of
+//!   relative motion costs 3e2 of the 1e-16 rounding). The run's own drift, which the
+//!   offsets remove, is checked against the tree's accuracy: Barnes–Hut at θ = 0.5 has rms
+//!   force errors ~6e-4 (`sph/tests/gravity.rs`), not antisymmetric, so a few collision times
+//!   drift by ≲ 1e-3 of the momentum scale;
+//! - centre of mass in the record's units (au): the offsets are ~1e-6 au from a 1 au centre,
+//!   and rounding of each body's x is ~1e-16 au: 1e-14 au.
+
+mod coupling_support;
+
+use coupling_support::{spec_of, sums, Pair, G_SI};
+use impact::coupling::{resolve, CouplingOptions, EncounterClass, EncounterResult, Model};
+use impact::encounter::parse_batch;
+use nalgebra::Vector3;
+use serde_json::json;
+use std::ops::ControlFlow;
+
+const R_T: f64 = 150e3;
+const R_P: f64 = 100e3;
+
+/// 150 km and 100 km planetesimals (30% and 10% water), recorded at 5× their radii, just
+/// overlapping there, at the speed that gives v_imp = `f` v_esc at physical contact.
+fn pair(f: f64, angle_deg: f64) -> Pair {
+    let mut p = Pair {
+        target_radius: R_T,
+        projectile_radius: R_P,
+        target_water: 0.3,
+        projectile_water: 0.1,
+        inflation: 5.0,
+        separation: 0.999 * 5.0 * (R_T + R_P),
+        speed: 0.0,
+        angle_deg,
+        t: 12.5,
+    };
+    let (mt, mp) = p.masses();
+    let mu = G_SI * (mt + mp);
+    p.speed = (f * f * 2.0 * mu / (R_T + R_P) - 2.0 * mu * (1.0 / (R_T + R_P) - 1.0 / p.separation)).sqrt();
+    p
+}
+
+fn options(particles: usize, end_time_factor: f64) -> CouplingOptions {
+    CouplingOptions { particles, end_time_factor, ..CouplingOptions::default() }
+}
+
+fn check_conservation(spec: &impact::encounter::ImpactSpec, r: &EncounterResult) {
+    let s = sums(spec, r);
+    assert!((s.mass_out / s.mass_in - 1.0).abs() < 1e-14, "mass {} vs {}", s.mass_out, s.mass_in);
+    assert!((s.water_out / s.water_in - 1.0).abs() < 1e-14, "water {} vs {}", s.water_out, s.water_in);
+    let dp = (s.momentum_out - s.momentum_in).norm() / s.momentum_scale;
+    assert!(dp < 1e-12, "momentum off by {dp:e} of its scale");
+    let dx = (s.com_out - s.com_in).norm();
+    assert!(dx < 1e-14, "centre of mass off by {dx:e} au");
+    let drift = r.conservation.sph_momentum_drift.unwrap();
+    assert!(drift < 1e-3, "the run drifted by {drift:e}");
+}
+
+/// A REBOUND batch: a slow head-on collision (0.95 v_esc at physical size) recorded at
+/// inflated radii, the same record seen from the other body (REBOUND's `direct` reports each
+/// overlap twice), and a flyby. The duplicate is found, the flyby returns its bodies, and the
+/// collision runs in SPH at ~400 particles for two collision times and merges: one body of all
+/// the mass, at the centre of mass, in au and yr2pi.
+#[test]
+fn rebound_batch_merges_end_to_end() {
+    let merging = pair(0.95, 0.0);
+    let mut duplicate = merging.record();
+    duplicate["bodies"].as_array_mut().unwrap().reverse();
+    let mut flyby = pair(3.0, 80.0);
+    flyby.separation = 15.0 * (R_T + R_P);
+    flyby.t = 20.0;
+    let text = serde_json::to_string(&json!([merging.record(), duplicate, flyby.record()])).unwrap();
+    let batch = parse_batch(&text).unwrap();
+    assert_eq!(batch.errors().count(), 0);
+    assert_eq!(batch.duplicates.len(), 1);
+    assert_eq!((batch.duplicates[0].index, batch.duplicates[0].duplicate_of), (1, 0));
+    assert!(batch.duplicates[0].swapped);
+
+    let specs: Vec<_> = batch.specs().cloned().collect();
+    let fly = resolve(&specs[2], &options(400, 2.0), |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(fly.model, Model::None);
+    assert_eq!(fly.bodies.len(), 2);
+
+    let spec = &specs[0];
+    let r = resolve(spec, &options(400, 2.0), |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(r.model, Model::Sph);
+    assert_eq!(r.outcome.class, EncounterClass::Merger, "{:?}", r.outcome.measured);
+    assert_eq!(r.bodies.len(), 1);
+    let body = &r.bodies[0];
+    assert_eq!(body.parents.len(), 2);
+    assert!(body.m_si > 0.98 * (spec.bodies[0].m + spec.bodies[1].m), "{} kg", body.m_si);
+    // The physical geometry is at the built radii (150 and 100 km, kept from the record's
+    // r_physical and density), the recorded one at the inflated radii.
+    let phys = &r.geometry.physical;
+    assert!((phys.radius_sum / (R_T + R_P) - 1.0).abs() < 1e-9, "{}", phys.radius_sum);
+    assert!((phys.v_imp_over_v_esc.unwrap() - 0.95).abs() < 1e-3);
+    assert!((r.geometry.recorded.radius_sum / (5.0 * (R_T + R_P)) - 1.0).abs() < 1e-9);
+    // Given at the record's time, the state of contact + the run: both stated.
+    let run = r.run.as_ref().unwrap();
+    let settings = r.spec.sph.as_ref().unwrap();
+    assert!((run.end_time_si - 2.0 * settings.collision_time_si).abs() < 1e-6 * run.end_time_si);
+    assert!(run.state_time.unwrap() > phys.contact_time.unwrap());
+    check_conservation(spec, &r);
+    // The merged body is the pair's centre of mass, in the record's units, to rounding.
+    let com = sums(spec, &r).com_in;
+    assert!((Vector3::from(body.x) - com).norm() < 1e-14, "{:?} vs {com:?}", body.x);
+    let line = serde_json::to_string(&r).unwrap();
+    assert!(!line.contains('\n'));
+    // What the service stores reads back (the statistics' aggregate member lists are not
+    // written: tens of thousands of entries).
+    let back: EncounterResult = serde_json::from_str(&line).unwrap();
+    assert_eq!((&back.bodies, &back.debris, &back.conservation), (&r.bodies, &r.debris, &r.conservation));
+    assert_eq!((&back.spec, &back.geometry, &back.run), (&r.spec, &r.geometry, &r.run));
+}
+
+/// A 45° impact at 6 v_esc (Q_R ≈ 1.04 Q'*_RD for this geometry: LS12 predict erosion,
+/// M_lr/M_tot ≈ 0.48) at ~800 particles for five collision times: the target loses mass
+/// (M_lr < M_t, LS12's boundary of erosion), part of the projectile leaves as a second
+/// body, and some of the mass is debris below the cut. (At this resolution the measured
+/// class is hit-and-run, which the classification puts before erosion when a runner keeps
+/// half of the projectile; head-on impacts at 3 and 6 v_esc merge completely at ≤ 1500
+/// particles — the fluid bodies are far too viscous there to throw out ejecta.)
+#[test]
+fn oblique_fast_impact_erodes_into_several_bodies_and_debris() {
+    let p = pair(6.0, 45.0);
+    let spec = spec_of(&p.record());
+    let r = resolve(&spec, &options(800, 5.0), |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(r.model, Model::Sph);
+    assert!(r.bodies.len() >= 2, "{} bodies", r.bodies.len());
+    assert!(r.debris.m_si > 0.0 && r.debris.particles.unwrap() > 0);
+    let m_t = spec.bodies[0].m;
+    assert!(r.bodies[0].m_si < m_t, "largest {} against the target's {m_t}", r.bodies[0].m_si);
+    assert!(r.bodies.windows(2).all(|w| w[0].m_si >= w[1].m_si), "by mass");
+    assert_eq!(r.bodies[0].id.split('#').nth(1), Some("0"));
+    let ls = r.outcome.ls12.as_ref().unwrap();
+    assert_eq!(ls.regime, impact::statistics::OutcomeClass::Erosion);
+    // Every body's water is within its mass, and the spins are given.
+    for b in &r.bodies {
+        assert!((0.0..=1.0).contains(&b.water_mass_fraction));
+        assert!(b.spin_angular_momentum_si.is_some());
+    }
+    check_conservation(&spec, &r);
+}
