@@ -151,3 +151,40 @@ fn oblique_fast_impact_erodes_into_several_bodies_and_debris() {
     }
     check_conservation(&spec, &r);
 }
+
+/// A record whose `density` (1500 kg/m³) is below its basalt's ρ0 = 2700 (a porous body, or
+/// a density chosen for its radius): the body is built at the radius of that density, with
+/// every ρ0 scaled by 1500/2700 = 0.556 (warned about: outside [1/1.5, 1.5]), so that its
+/// lattice mass matches the record's to the lattice's error (at 1500 particles the projectile
+/// has ~340, and its lattice count differs from V/Δx³ by a few per cent: 8% allowed), where
+/// the unscaled basalt would be 1.8 times too heavy.
+#[test]
+fn a_given_density_scales_the_materials() {
+    use impact::coupling::{plan, Plan};
+    let mut record = pair(1.0, 0.0).record();
+    for b in record["bodies"].as_array_mut().unwrap() {
+        b["water_mass_fraction"] = json!(0.0);
+        b.as_object_mut().unwrap().remove("r_physical");
+        b["density"] = json!(1500.0);
+    }
+    let spec = spec_of(&record);
+    let Plan::Sph(sph) = plan(&spec, &options(1500, 1.0)).unwrap() else { panic!("not an SPH plan") };
+    for (b, body) in sph.plans.iter().zip(&spec.bodies) {
+        assert!((b.density_scale - 1500.0 / 2700.0).abs() < 1e-12, "{}", b.density_scale);
+        let r = (3.0 * body.m / (4.0 * std::f64::consts::PI * 1500.0)).cbrt();
+        assert!((b.radius_si / r - 1.0).abs() < 1e-12);
+    }
+    assert_eq!(sph.warnings.iter().filter(|w| w.message.contains("scaled by that factor")).count(), 2);
+    let ic = sph.build().unwrap();
+    let record_order = [sph.geometry.target, sph.geometry.projectile];
+    for (built, &i) in ic.bodies.iter().zip(&record_order) {
+        let ratio = built.mass / spec.bodies[i].m;
+        assert!(
+            (ratio - 1.0).abs() < 0.08,
+            "{}: built {} kg against {} kg",
+            built.name,
+            built.mass,
+            spec.bodies[i].m
+        );
+    }
+}
