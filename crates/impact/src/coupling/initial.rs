@@ -84,9 +84,13 @@ use sph::{RunConfig, SelfGravity};
 
 /// The default total particle count.
 pub const DEFAULT_PARTICLES: usize = 20_000;
-/// No run has more particles: at 200,000 a gravity run of five collision times takes of
-/// order a day on a 16-core node (the cost grows as N^(4/3): N particles times a number of
-/// Courant steps ∝ N^(1/3)), past what a job queue can serve.
+/// No run has more particles. The cost grows as N^(4/3) (N particles times a number of
+/// Courant steps ∝ R/Δx ∝ N^(1/3)): measured, a 2,048-particle run of the 150 + 100 km
+/// planetesimals took 1,909 steps per collision time at 2.7e4 particle-steps/s on two
+/// shared cores, so the default 20,000 particles for five collision times is ~2e4 steps and
+/// ~4e8 particle-steps (about four hours there), and 200,000 ~4e4 steps and ~9e9
+/// particle-steps — half a day or more even on a 16-core node, past what a job queue can
+/// serve per encounter.
 pub const HARD_PARTICLE_LIMIT: usize = 200_000;
 /// The smaller body's least particle count (module docs, "Resolution").
 pub const DEFAULT_MIN_PARTICLES: usize = 50;

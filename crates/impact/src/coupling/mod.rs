@@ -168,14 +168,20 @@ pub fn id_text(id: &BodyId) -> String {
     }
 }
 
-/// The record's id, or `A+B@t` from its bodies and time (`A+B#index` without a time).
+/// The record's id, or `A+B@t` from its bodies and time (`A+B#index` without a time). The
+/// time is written to 15 significant digits, which drops the last-bit noise of a unit
+/// conversion (a `t_SI` of 15 yr2pi comes back as 15.000000000000002) and keeps any time an
+/// N-body code can tell apart from its neighbours.
 pub fn encounter_id(spec: &ImpactSpec) -> String {
     if let Some(id) = &spec.id {
         return id.clone();
     }
     let pair = format!("{}+{}", id_text(&spec.bodies[0].id), id_text(&spec.bodies[1].id));
     match spec.t {
-        Some(t) => format!("{pair}@{t}"),
+        Some(t) => {
+            let rounded: f64 = format!("{t:.14e}").parse().expect("a formatted f64 parses");
+            format!("{pair}@{rounded}")
+        }
         None => format!("{pair}#{}", spec.index),
     }
 }
