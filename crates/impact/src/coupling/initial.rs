@@ -47,12 +47,15 @@
 //!   need a flaw population the record cannot give. Smaller bodies keep their materials'
 //!   strength and their default Weibull flaws.
 //! - The end time is `end_time_factor` (default [`DEFAULT_END_TIME_FACTOR`] = 5) collision
-//!   times τ = (R_t + R_p)/v_imp after first contact, at physical size. A merger is one bound
-//!   aggregate after ~3 τ (the `gravity_merge_quick` scenario), a disruption's fragments
-//!   have dispersed past their mutual binding after a few τ (`gravity_disrupt_quick` runs
-//!   5 τ), and a hit-and-run runner leaving at ≳ v_esc is several radii away after 5 τ. The
-//!   aggregate analysis is by energy, not by separation, so a runner that is still bound
-//!   and would fall back counts as merged.
+//!   times τ = (R_t + R_p)/v_imp after first contact, at physical size. The aggregate
+//!   analysis is by energy, not by separation: an escaping fragment is unbound as soon as it
+//!   has its speed, and a runner that is still bound and would fall back counts as merged, so
+//!   the run needs only to last until the impact itself is over — the shock has crossed the
+//!   bodies (τ c/v_imp sound-crossing times, several at the subsonic speeds of gravity-regime
+//!   collisions), material has stopped being exchanged between the remnants, and a
+//!   hit-and-run runner leaving at ≳ v_esc has separated by a few radii. The
+//!   `gravity_merge_quick` scenario is one bound aggregate after ~3 τ; 5 τ leaves a margin
+//!   for oblique impacts, whose contact lasts longer.
 //!
 //! # The approach is not simulated
 //!

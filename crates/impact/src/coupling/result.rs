@@ -208,7 +208,8 @@ pub struct PostCollisionBody {
     pub m: f64,
     #[serde(rename = "m_SI")]
     pub m_si: f64,
-    /// Physical radius, of the sphere of the body's volume Σ m/ρ.
+    /// Physical radius, of the sphere of the body's volume Σ m/ρ (scaling law: of its mass at
+    /// the pair's mean density; a flyby's bodies keep their recorded `r`, unchanged).
     pub r: f64,
     #[serde(rename = "r_SI")]
     pub r_si: f64,
