@@ -2,6 +2,7 @@
 //! errors go to stderr with a non-zero exit status.
 
 mod bench;
+mod encounter;
 mod eos;
 mod run;
 mod serve;
@@ -24,6 +25,8 @@ enum Command {
     Bench(bench::BenchArgs),
     /// Runs a scenario file: snapshots, damage pictures, checkpoint and summary in --out.
     Run(run::RunArgs),
+    /// Answers N-body encounter records (SPH or scaling law): one JSON result line per record.
+    Encounter(encounter::EncounterArgs),
     /// The HTTP job service: batches of encounter records in, results and statistics out.
     Serve(serve::ServeArgs),
 }
@@ -35,13 +38,16 @@ pub fn main() -> ExitCode {
         Command::Eos(args) => eos::run(&args).map(Some),
         Command::Bench(args) => bench::run(&args).map(Some),
         Command::Run(args) => run::run(&args).map(Some),
+        // Prints its own lines, one per record, as each finishes.
+        Command::Encounter(args) => encounter::run(&args).map(|()| None),
         // A service prints no JSON at exit: its output is the API.
         Command::Serve(args) => serve::run(&args).map(|()| None),
     };
     match result {
-        Ok(None) => ExitCode::SUCCESS,
-        Ok(Some(json)) => {
-            println!("{}", serde_json::to_string_pretty(&json).expect("JSON values always serialise"));
+        Ok(json) => {
+            if let Some(json) = json {
+                println!("{}", serde_json::to_string_pretty(&json).expect("JSON values always serialise"));
+            }
             ExitCode::SUCCESS
         }
         Err(e) => {
@@ -49,6 +55,16 @@ pub fn main() -> ExitCode {
             ExitCode::FAILURE
         }
     }
+}
+
+/// Runs `f` on a rayon pool of `threads` workers (default: all cores).
+pub(crate) fn with_threads<T: Send>(
+    threads: Option<usize>,
+    f: impl FnOnce() -> anyhow::Result<T> + Send,
+) -> anyhow::Result<T> {
+    let threads = threads.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()));
+    anyhow::ensure!(threads >= 1, "--threads must be at least 1");
+    rayon::ThreadPoolBuilder::new().num_threads(threads).build()?.install(f)
 }
 
 /// The process's peak resident set (VmHWM in /proc/self/status), where Linux reports it.
