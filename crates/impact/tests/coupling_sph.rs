@@ -20,35 +20,12 @@
 
 mod coupling_support;
 
-use coupling_support::{spec_of, sums, Pair, G_SI};
+use coupling_support::{pair, spec_of, sums, R_P, R_T};
 use impact::coupling::{resolve, CouplingOptions, EncounterClass, EncounterResult, Model};
 use impact::encounter::parse_batch;
 use nalgebra::Vector3;
 use serde_json::json;
 use std::ops::ControlFlow;
-
-const R_T: f64 = 150e3;
-const R_P: f64 = 100e3;
-
-/// 150 km and 100 km planetesimals (30% and 10% water), recorded at 5× their radii, just
-/// overlapping there, at the speed that gives v_imp = `f` v_esc at physical contact.
-fn pair(f: f64, angle_deg: f64) -> Pair {
-    let mut p = Pair {
-        target_radius: R_T,
-        projectile_radius: R_P,
-        target_water: 0.3,
-        projectile_water: 0.1,
-        inflation: 5.0,
-        separation: 0.999 * 5.0 * (R_T + R_P),
-        speed: 0.0,
-        angle_deg,
-        t: 12.5,
-    };
-    let (mt, mp) = p.masses();
-    let mu = G_SI * (mt + mp);
-    p.speed = (f * f * 2.0 * mu / (R_T + R_P) - 2.0 * mu * (1.0 / (R_T + R_P) - 1.0 / p.separation)).sqrt();
-    p
-}
 
 fn options(particles: usize, end_time_factor: f64) -> CouplingOptions {
     CouplingOptions { particles, end_time_factor, ..CouplingOptions::default() }

@@ -150,3 +150,30 @@ pub fn sums(spec: &ImpactSpec, r: &EncounterResult) -> Sums {
         com_out: vsum(out_x.iter().zip(&out_m).map(|(x, m)| x * *m)) / m_out_record,
     }
 }
+
+/// The radii (m) of the standard test pair.
+pub const R_T: f64 = 150e3;
+pub const R_P: f64 = 100e3;
+
+/// A pair of planetesimals 150 km and 100 km in radius (30% and 10% water), recorded at 5×
+/// their radii and just overlapping there, closing at the speed that gives v_imp = `f` v_esc
+/// at physical contact (energy: v² = f² v_esc² − 2μ (1/(R_t + R_p) − 1/d)), at `angle_deg`
+/// from the line of centres.
+pub fn pair(f: f64, angle_deg: f64) -> Pair {
+    let mut p = Pair {
+        target_radius: R_T,
+        projectile_radius: R_P,
+        target_water: 0.3,
+        projectile_water: 0.1,
+        inflation: 5.0,
+        separation: 0.999 * 5.0 * (R_T + R_P),
+        speed: 0.0,
+        angle_deg,
+        t: 12.5,
+    };
+    let (mt, mp) = p.masses();
+    let mu = G_SI * (mt + mp);
+    let v_esc2 = 2.0 * mu / (R_T + R_P);
+    p.speed = (f * f * v_esc2 - 2.0 * mu * (1.0 / (R_T + R_P) - 1.0 / p.separation)).sqrt();
+    p
+}
