@@ -1,7 +1,7 @@
 //! The request and response bodies of the API (the OpenAPI schemas are derived from them).
 
 use crate::db::jobs::{JobRow, JobStatus};
-use crate::worker::runner::{Model, RunSettings};
+use crate::worker::runner::{AnsweredBy, RunSettings};
 use serde::{Deserialize, Serialize};
 use utoipa::{IntoParams, ToSchema};
 use uuid::Uuid;
@@ -164,7 +164,10 @@ pub struct Evaluated {
 pub struct StatisticsQuery {
     pub batch: Option<Uuid>,
     pub campaign: Option<String>,
-    pub model: Option<Model>,
+    /// The model that answered each record (`sph`, `scaling-law`, or `none` for flybys), not
+    /// the one the batch asked for: an SPH batch's records the scaling law answered are not
+    /// SPH figures.
+    pub model: Option<AnsweredBy>,
 }
 
 #[derive(Debug, Serialize, ToSchema)]

@@ -28,7 +28,8 @@ fn json_text(status: StatusCode, text: String) -> Response {
     (status, [(header::CONTENT_TYPE, "application/json")], text).into_response()
 }
 
-/// The jobs a validated batch becomes, and its warnings; or the records whose ids clash.
+/// The jobs a validated batch becomes, and its warnings; or the records that cannot be
+/// answered (ids that clash, or records the runner cannot answer under these settings).
 fn plan_jobs(
     validated: Vec<ValidatedRecord>,
     run: &RunSettings,
@@ -36,15 +37,13 @@ fn plan_jobs(
 ) -> Result<(Vec<NewJob>, Vec<String>), Vec<RecordError>> {
     let mut warnings = Vec::new();
     let mut errors = Vec::new();
-    let mut first_with_content: HashMap<String, (usize, usize)> = HashMap::new();
     let mut unique: Vec<(usize, ValidatedRecord)> = Vec::new();
-    for (index, v) in validated.into_iter().enumerate() {
-        let content = v.record.to_string();
-        if let Some(&(first, _)) = first_with_content.get(&content) {
+    for (index, mut v) in validated.into_iter().enumerate() {
+        warnings.append(&mut v.warnings);
+        if let Some(first) = v.duplicate_of {
             warnings.push(format!("encounters[{index}] duplicates encounters[{first}]: it runs once"));
             continue;
         }
-        first_with_content.insert(content, (index, unique.len()));
         unique.push((index, v));
     }
     // Records' own ids first, so a derived id never takes a name a record asked for.
@@ -65,7 +64,7 @@ fn plan_jobs(
     }
     let mut used: HashSet<String> = taken.into_keys().collect();
     let mut jobs = Vec::with_capacity(unique.len());
-    for (_, v) in unique {
+    for (index, v) in unique {
         let encounter_id = match &v.id {
             Some(id) => id.clone(),
             None => {
@@ -80,16 +79,28 @@ fn plan_jobs(
             }
         };
         let (status, result) = match runner.evaluate(&v, run) {
-            Evaluation::NoContact(r) => (JobStatus::NoContact, Some(r)),
-            Evaluation::Answered(r) => (JobStatus::Done, Some(r)),
-            Evaluation::NeedsRun => (JobStatus::Queued, None),
+            Ok(Evaluation::NoContact(r)) => (JobStatus::NoContact, Some(r)),
+            Ok(Evaluation::Answered(r)) => (JobStatus::Done, Some(r)),
+            Ok(Evaluation::NeedsRun) => (JobStatus::Queued, None),
+            Err(reason) => {
+                // Every record is still evaluated, so the 422 lists every problem at once.
+                errors.push(RecordError { index, path: String::new(), reason });
+                continue;
+            }
         };
         jobs.push(NewJob { id: Uuid::now_v7(), encounter_id, record: v.record, status, result });
+    }
+    if !errors.is_empty() {
+        return Err(errors);
     }
     Ok((jobs, warnings))
 }
 
-fn check_run(run: &RunSettings, max_particles: u64) -> Result<(), ApiError> {
+fn check_run(
+    run: &RunSettings,
+    max_particles: u64,
+    runner: &dyn crate::worker::runner::JobRunner,
+) -> Result<(), ApiError> {
     if run.particles == 0 || run.particles > max_particles {
         return Err(ApiError::InvalidBody(format!(
             "/run/particles: must be between 1 and {max_particles} (got {})",
@@ -102,7 +113,7 @@ fn check_run(run: &RunSettings, max_particles: u64) -> Result<(), ApiError> {
             run.end_time_factor
         )));
     }
-    Ok(())
+    runner.check_run(run).map_err(ApiError::InvalidBody)
 }
 
 async fn batch_answer(
@@ -165,7 +176,7 @@ pub async fn create_batch(
         )));
     }
     let run = req.run.unwrap_or_default();
-    check_run(&run, limits.max_particles_per_job)?;
+    check_run(&run, limits.max_particles_per_job, state.runner.as_ref())?;
     let runner = state.runner.clone();
     let encounters = req.encounters;
     let planned_run = run.clone();
@@ -353,7 +364,9 @@ pub async fn evaluate(
     let run = RunSettings { model: Model::ScalingLaw, ..RunSettings::default() };
     let answer = tokio::task::spawn_blocking(move || {
         let v = runner.validate(std::slice::from_ref(&record))?.remove(0);
-        Ok(runner.evaluate(&v, &run))
+        runner
+            .evaluate(&v, &run)
+            .map_err(|reason| vec![RecordError { index: 0, path: String::new(), reason }])
     })
     .await
     .map_err(|e| ApiError::Internal(anyhow::anyhow!("evaluating panicked: {e}")))?
@@ -377,7 +390,7 @@ pub async fn statistics(
     let scope = results::Scope {
         batch: q.batch,
         campaign: q.campaign,
-        model: q.model.map(|m| m.as_str().to_owned()),
+        answered_by: q.model.map(|m| m.as_str().to_owned()),
     };
     let (texts, no_contact) = results::summaries(&state.pool, &scope).await?;
     let stats = tokio::task::spawn_blocking(move || {

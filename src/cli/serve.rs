@@ -4,11 +4,24 @@
 
 use crate::config::Partial;
 use crate::startup::Application;
+use crate::worker::encounter::EncounterRunner;
+use crate::worker::runner::JobRunner;
 use crate::worker::stand_in::StandInRunner;
-use clap::Args;
+use clap::{Args, ValueEnum};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::sync::Arc;
+
+/// Which science answers the jobs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, ValueEnum)]
+pub enum RunnerArg {
+    /// The coupling: SPH runs and the scaling law (`collide encounter`'s answers).
+    #[default]
+    Encounter,
+    /// For the service's own tests only: a fake run of chosen length with injectable faults
+    /// (`src/worker/stand_in.rs`). Its results are not physics.
+    StandIn,
+}
 
 /// Flags, each also read from its `COLLIDE_*` environment variable; unset ones come from the
 /// `--config` file, then the defaults of `config.rs`.
@@ -53,6 +66,11 @@ pub struct ServeArgs {
     /// Claims before a crashing (panicking or lease-losing) job fails [default: 3].
     #[arg(long, env = "COLLIDE_MAX_ATTEMPTS")]
     pub max_attempts: Option<u32>,
+    /// Test hook, hidden from --help: `stand-in` swaps the coupling for the stand-in runner
+    /// the service tests drive. Not a setting (no variable, no config key), so that no
+    /// deployment can pick it by accident.
+    #[arg(long, value_enum, default_value_t = RunnerArg::Encounter, hide = true)]
+    pub runner: RunnerArg,
     /// Log filter, e.g. `debug` or `info,collide::worker=debug` [default: info,sqlx=warn].
     #[arg(long, env = "COLLIDE_LOG")]
     pub log: Option<String>,
@@ -84,9 +102,16 @@ pub fn run(args: &ServeArgs) -> anyhow::Result<()> {
         None => Partial::default(),
     };
     let settings = args.partial().or(file).resolve()?;
+    let runner: Arc<dyn JobRunner> = match args.runner {
+        RunnerArg::Encounter => Arc::new(EncounterRunner::new(settings.limits.max_particles_per_job)),
+        RunnerArg::StandIn => {
+            tracing::warn!("running the stand-in runner: results are not physics (a test hook)");
+            Arc::new(StandInRunner)
+        }
+    };
     let runtime = tokio::runtime::Builder::new_multi_thread().enable_all().build()?;
     runtime.block_on(async {
-        let app = Application::build(settings, Arc::new(StandInRunner)).await?;
+        let app = Application::build(settings, runner).await?;
         println!("{}", serde_json::json!({"listening": app.local_addr()?.to_string()}));
         app.run(shutdown_signal()).await
     })

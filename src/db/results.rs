@@ -21,7 +21,8 @@ pub async fn count(pool: &SqlitePool) -> sqlx::Result<i64> {
 pub struct Scope {
     pub batch: Option<Uuid>,
     pub campaign: Option<String>,
-    pub model: Option<String>,
+    /// The model that answered (the result's `/model`).
+    pub answered_by: Option<String>,
 }
 
 /// The `summary` of every done job in scope (as JSON text), and the number of `no_contact`
@@ -39,8 +40,8 @@ pub async fn summaries(pool: &SqlitePool, scope: &Scope) -> sqlx::Result<(Vec<St
     if let Some(campaign) = &scope.campaign {
         q.push(" AND b.campaign = ").push_bind(campaign.clone());
     }
-    if let Some(model) = &scope.model {
-        q.push(" AND b.model = ").push_bind(model.clone());
+    if let Some(model) = &scope.answered_by {
+        q.push(" AND json_extract(r.result, '$.model') = ").push_bind(model.clone());
     }
     let rows: Vec<(String, Option<String>)> = q.build_query_as().fetch_all(pool).await?;
     let mut summaries = Vec::new();

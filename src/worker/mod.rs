@@ -3,6 +3,7 @@
 //! reaper that puts jobs with expired leases back in the queue.
 
 pub mod cancel;
+pub mod encounter;
 mod run;
 pub mod runner;
 pub mod stand_in;

@@ -2,8 +2,10 @@
 //! and a run goes through [`JobRunner`]. The service stores, queues, leases and reports; the
 //! runner checks records, answers what needs no run, and runs.
 //!
-//! Until the coupling of issue 5 (`impact::encounter`, `impact::geometry`) lands, the server
-//! runs [`super::stand_in::StandInRunner`]; the real runner implements this same trait.
+//! `collide serve` runs [`super::encounter::EncounterRunner`], the coupling of issue 5
+//! (`impact::encounter` and `impact::coupling`). [`super::stand_in::StandInRunner`] implements
+//! the same trait with a cheap, deterministic fake run: the service tests use it to exercise
+//! queueing, leases, cancel and crashes without paying for SPH.
 
 use impact::statistics::OutcomeClass;
 use serde::{Deserialize, Serialize};
@@ -48,6 +50,28 @@ impl Default for RunSettings {
     }
 }
 
+/// The model that answered a record, as every result names it at `/model`: an SPH batch's
+/// record too small to resolve is answered by the scaling law, and a flyby by none (the
+/// coupling's `"none"`). `/v1/statistics?model=` filters on it, so that SPH figures hold SPH
+/// runs only.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
+#[serde(rename_all = "kebab-case")]
+pub enum AnsweredBy {
+    Sph,
+    ScalingLaw,
+    None,
+}
+
+impl AnsweredBy {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AnsweredBy::Sph => "sph",
+            AnsweredBy::ScalingLaw => "scaling-law",
+            AnsweredBy::None => "none",
+        }
+    }
+}
+
 /// A record that passed [`JobRunner::validate`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct ValidatedRecord {
@@ -56,9 +80,17 @@ pub struct ValidatedRecord {
     /// An id made from the record's time and pair, for records without one (the service makes
     /// it unique within the batch).
     pub derived_id: String,
-    /// The record as stored and later handed to [`JobRunner::run`]; identical records give
-    /// identical values (so duplicates are found by comparing them).
+    /// The record as stored and later handed to [`JobRunner::run`] (the runner may wrap it
+    /// with what it needs to rebuild the record's answer, such as its place in the batch).
     pub record: serde_json::Value,
+    /// The earlier record of the batch (by index) that this one repeats: it is reported in the
+    /// batch's warnings and not run again. The runner decides what counts as the same
+    /// encounter (the coupling: the same pair at the same time, in either order, as REBOUND's
+    /// `direct` search reports each overlap twice).
+    pub duplicate_of: Option<usize>,
+    /// What the user should hear about the record without it being refused (unknown keys),
+    /// each naming its field; they join the batch's warnings.
+    pub warnings: Vec<String>,
 }
 
 /// One problem with one record: `path` is a JSON pointer inside the record.
@@ -121,7 +153,7 @@ pub struct ResultSummary {
     pub q_r_over_q_star_rd: Option<f64>,
     /// LS12's predicted M_lr/M_tot.
     pub ls12_largest_fraction: Option<f64>,
-    /// Fragments at the end of the run.
+    /// Bodies that leave the encounter (fragments above the mass cut; debris not counted).
     pub fragments: u64,
 }
 
@@ -131,9 +163,15 @@ pub trait JobRunner: Send + Sync + 'static {
     /// Checks every record of a batch and reports every problem, or none.
     fn validate(&self, records: &[serde_json::Value]) -> Result<Vec<ValidatedRecord>, Vec<RecordError>>;
 
+    /// Checks a batch's run settings against what the runner can honour (the service has
+    /// already applied its own limits); the error names the field as `/run/<field>: reason`.
+    fn check_run(&self, run: &RunSettings) -> Result<(), String>;
+
     /// Answers a record without a queued run where possible: a miss always, and every record
-    /// under [`Model::ScalingLaw`].
-    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Evaluation;
+    /// under [`Model::ScalingLaw`]. An error is a reason the record cannot be answered under
+    /// these settings at all (a geometry the coupling rejects): the batch is refused with it,
+    /// as for an invalid record.
+    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Result<Evaluation, String>;
 
     /// Runs one job on the calling thread's rayon pool. `progress` takes the fraction done
     /// (0–1) and answers [`ControlFlow::Break`] when the run must stop; call it every step.

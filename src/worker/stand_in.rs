@@ -1,5 +1,7 @@
-//! [`StandInRunner`]: the runner the service uses until the coupling of issue 5 lands (then
-//! `impact::encounter` replaces it behind the same [`JobRunner`] trait).
+//! [`StandInRunner`]: the runner of the service tests (`collide serve --runner stand-in`). The
+//! server's own runner is [`super::encounter::EncounterRunner`]; this one exists so that the
+//! tests of queueing, leases, cancel, crashes and load get jobs whose length they choose (from
+//! `run.particles`) and faults they can inject, which real SPH runs give neither of.
 //!
 //! It is a real implementation of the seam, not a mock: it validates a minimal record (two
 //! bodies with mass, radius, position and velocity), decides contact from the two-body orbit,
@@ -8,7 +10,7 @@
 //! reporting progress and honouring cancellation every step. Its physics is a perfect merger:
 //! one body with the pair's mass, momentum, centre of mass and water, so a result conserves
 //! mass and momentum exactly as the real run must to rounding. The LS12 figures come from
-//! `impact::statistics::leinhardt_stewart`.
+//! `impact::statistics::leinhardt_stewart`. Records with identical content are duplicates.
 //!
 //! Record (SI units; `G` defaults to the SI value):
 //! `{"id"?: str, "t"?: num, "G"?: num, "bodies": [body, body], "stand_in_fault"?: "fail"|"panic"}`
@@ -17,7 +19,7 @@
 //! panic (`panic`, retried up to max_attempts): it is how the tests make poison jobs.
 
 use super::runner::{
-    Evaluation, JobFailure, JobInput, JobRunner, Model, RecordError, ResultSummary, RunSettings,
+    AnsweredBy, Evaluation, JobFailure, JobInput, JobRunner, Model, RecordError, ResultSummary, RunSettings,
     ValidatedRecord,
 };
 use impact::statistics::{leinhardt_stewart, Collision, OutcomeClass};
@@ -180,8 +182,13 @@ impl Record {
             ls12_largest_fraction: prediction.as_ref().map(|p| p.largest_fraction),
             fragments: 1,
         };
+        let model = match run.model {
+            Model::Sph => AnsweredBy::Sph,
+            Model::ScalingLaw => AnsweredBy::ScalingLaw,
+        };
         json!({
             "runner": "stand-in",
+            "model": model,
             "spec": {"record": record, "run": run},
             "geometry": self.geometry_json(c),
             "outcome": {"class": OutcomeClass::Merger, "ls12": prediction},
@@ -336,21 +343,32 @@ impl JobRunner for StandInRunner {
         if !errors.is_empty() {
             return Err(errors);
         }
+        let mut first_with_content = std::collections::HashMap::new();
         Ok(records
             .iter()
-            .map(|v| ValidatedRecord {
+            .enumerate()
+            .map(|(index, v)| ValidatedRecord {
                 id: v.get("id").and_then(Value::as_str).map(str::to_owned),
                 derived_id: derived_id(v),
                 record: v.clone(),
+                duplicate_of: Some(*first_with_content.entry(v.to_string()).or_insert(index))
+                    .filter(|&first| first != index),
+                warnings: Vec::new(),
             })
             .collect())
     }
 
-    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Evaluation {
+    /// The stand-in honours any settings the service's own limits admit.
+    fn check_run(&self, _run: &RunSettings) -> Result<(), String> {
+        Ok(())
+    }
+
+    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Result<Evaluation, String> {
         let r = Record::from_validated(&record.record);
-        match r.geometry() {
+        Ok(match r.geometry() {
             Geometry::Miss { reason } => Evaluation::NoContact(json!({
                 "runner": "stand-in",
+                "model": AnsweredBy::None,
                 "spec": {"record": record.record, "run": run},
                 "geometry": {"contact": false, "reason": reason},
             })),
@@ -358,7 +376,7 @@ impl JobRunner for StandInRunner {
                 Evaluation::Answered(r.merger(&c, run, &record.record))
             }
             Geometry::Contact(_) => Evaluation::NeedsRun,
-        }
+        })
     }
 
     fn run(&self, job: &JobInput, progress: &dyn Fn(f64) -> ControlFlow<()>) -> Result<Value, JobFailure> {

@@ -1,10 +1,12 @@
 //! The HTTP job service against a real server: the built binary as a child process on
-//! 127.0.0.1:0, a temporary SQLite file, and a real HTTP client. Jobs run on the stand-in
-//! runner (src/worker/stand_in.rs), whose run time scales with `run.particles` (about a second
-//! per 1000 particles and thread).
+//! 127.0.0.1:0, a temporary SQLite file, and a real HTTP client. `encounter.rs` runs the
+//! server's own runner, the coupling, on a tiny real batch; the others run the stand-in
+//! (`--runner stand-in`, src/worker/stand_in.rs), whose run time scales with `run.particles`
+//! (about a second per 1000 particles and thread) and whose records can inject faults.
 
 mod auth;
 mod cancel;
+mod encounter;
 mod invalid_input;
 mod load;
 mod poison;

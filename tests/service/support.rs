@@ -17,14 +17,29 @@ pub fn scratch() -> tempfile::TempDir {
     tempfile::Builder::new().prefix("collide-service-").tempdir().expect("a temporary folder")
 }
 
+/// The runner behind a test server.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Runner {
+    /// `--runner stand-in`: jobs whose length follows `run.particles` and faults a record can
+    /// inject, for the tests of the service's machinery.
+    StandIn,
+    /// The server's default, the coupling: real SPH runs.
+    Encounter,
+}
+
 impl Server {
-    /// Starts `collide serve` on the database `db` with extra flags (and `COLLIDE_LOG` =
-    /// `log`), and waits for its `{"listening": ADDR}` line.
-    pub fn start_with(db: &Path, args: &[&str], log: &str) -> Server {
+    /// Starts `collide serve` with `runner` on the database `db` with extra flags (and
+    /// `COLLIDE_LOG` = `log`), and waits for its `{"listening": ADDR}` line.
+    pub fn start_runner(db: &Path, runner: Runner, args: &[&str], log: &str) -> Server {
+        let runner_args: &[&str] = match runner {
+            Runner::StandIn => &["--runner", "stand-in"],
+            Runner::Encounter => &[],
+        };
         let mut child = Command::new(env!("CARGO_BIN_EXE_collide"))
             .arg("serve")
             .args(["--bind", "127.0.0.1:0", "--db"])
             .arg(db)
+            .args(runner_args)
             .args(args)
             .env("COLLIDE_LOG", log)
             .stdout(Stdio::piped())
@@ -39,6 +54,11 @@ impl Server {
             .unwrap_or_else(|_| panic!("expected the listening line, got {line:?} (did the server fail?)"));
         let addr = ready["listening"].as_str().expect("listening holds the address").to_owned();
         Server { child: Some(child), base: format!("http://{addr}") }
+    }
+
+    /// Starts a stand-in server (see [`Server::start_runner`]).
+    pub fn start_with(db: &Path, args: &[&str], log: &str) -> Server {
+        Self::start_runner(db, Runner::StandIn, args, log)
     }
 
     pub fn start(db: &Path, args: &[&str]) -> Server {

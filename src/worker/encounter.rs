@@ -1,0 +1,264 @@
+//! [`EncounterRunner`]: the server's runner, the coupling of issue 5 behind the service's
+//! [`JobRunner`] seam. Records are checked by `impact::encounter`, flybys and the scaling law
+//! are answered at submission by `impact::coupling::plan`, and SPH jobs run through
+//! `impact::coupling::resolve` on the worker's rayon pool.
+//!
+//! A job's result is exactly the JSON line `collide encounter` prints for the same record (at
+//! the same place in its batch) and settings, plus the [`ResultSummary`] at `/summary` that
+//! `/v1/statistics` aggregates, derived from that same result. Two things make that hold:
+//! - the stored record keeps its index in the batch (`{"index", "record"}`), because the
+//!   coupling writes it into the result (`spec.index`, and the `A+B#index` id of a record
+//!   without a time) and files the record's unknown-key warnings under it;
+//! - [`EncounterRunner::options`] is the one mapping of [`RunSettings`] to
+//!   [`CouplingOptions`], with the defaults `collide encounter` uses for everything the
+//!   service does not set. SPH runs are bit-identical for any thread count
+//!   (ARCHITECTURE.md, "Determinism"), so the worker's pool size does not matter.
+
+use super::runner::{
+    Evaluation, JobFailure, JobInput, JobRunner, Model, RecordError, ResultSummary, RunSettings,
+    ValidatedRecord,
+};
+use impact::coupling::{
+    encounter_id, plan, resolve, CouplingError, CouplingOptions, EncounterClass, EncounterResult,
+    ModelChoice, Plan, HARD_PARTICLE_LIMIT,
+};
+use impact::encounter::{validate, validate_values, EncounterRecord, FieldError, ImpactSpec, Warning};
+use impact::run::RunEvent;
+use impact::statistics::OutcomeClass;
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use std::ops::ControlFlow;
+
+/// The coupling as a [`JobRunner`].
+#[derive(Clone, Debug)]
+pub struct EncounterRunner {
+    /// The most particles a run may have: the server's `max_particles_per_job`, capped by the
+    /// coupling's hard limit. It also bounds the particles the coupling may add to resolve a
+    /// small projectile, so an operator's cap holds for every run.
+    max_particles: usize,
+}
+
+/// A validated record as the service stores it: the record as posted and its place in the
+/// batch.
+#[derive(Debug, Serialize, Deserialize)]
+struct StoredRecord {
+    index: usize,
+    record: Value,
+}
+
+/// `records[3].bodies[1].x[2]` (the coupling's path from the batch) as the API's JSON pointer
+/// inside the record, `/bodies/1/x/2`.
+fn pointer(path: &str, index: usize) -> String {
+    let inside = path.strip_prefix(&format!("records[{index}]")).unwrap_or(path);
+    let mut out = String::new();
+    for part in inside.split(['.', '[']).filter(|p| !p.is_empty()) {
+        let part = part.strip_suffix(']').unwrap_or(part);
+        out.push('/');
+        out.push_str(&part.replace('~', "~0").replace('/', "~1"));
+    }
+    out
+}
+
+fn record_error(e: &FieldError) -> RecordError {
+    RecordError { index: e.index, path: pointer(&e.path, e.index), reason: e.reason.clone() }
+}
+
+/// A coupling warning as one line of the batch's `warnings`, in the API's terms.
+fn warning_line(w: &Warning) -> String {
+    match w.index {
+        Some(i) if w.path.is_empty() => format!("encounters[{i}]: {}", w.message),
+        Some(i) => format!("encounters[{i}] {}: {}", pointer(&w.path, i), w.message),
+        None => w.message.clone(),
+    }
+}
+
+/// LS12's class of a contact; None for a flyby.
+fn outcome_class(c: EncounterClass) -> Option<OutcomeClass> {
+    match c {
+        EncounterClass::NoContact => None,
+        EncounterClass::Merger => Some(OutcomeClass::Merger),
+        EncounterClass::PartialAccretion => Some(OutcomeClass::PartialAccretion),
+        EncounterClass::HitAndRun => Some(OutcomeClass::HitAndRun),
+        EncounterClass::Erosion => Some(OutcomeClass::Erosion),
+        EncounterClass::SuperCatastrophic => Some(OutcomeClass::SuperCatastrophic),
+    }
+}
+
+/// The figures `/v1/statistics` reads, from a contact result; None for a flyby (the service
+/// counts those by status) or a result without its contact geometry.
+pub fn summary(result: &EncounterResult) -> Option<ResultSummary> {
+    let outcome_class = outcome_class(result.outcome.class)?;
+    // The geometry the bodies were built at, as LS12's Q_R: the impact that was modelled.
+    let physical = &result.geometry.physical;
+    let stats = result.statistics.as_ref()?;
+    let largest = result.bodies.iter().max_by(|a, b| a.m_si.total_cmp(&b.m_si));
+    let water = stats.water.initial_si;
+    let ls12 = result.outcome.ls12.as_ref();
+    Some(ResultSummary {
+        outcome_class,
+        v_over_v_esc: physical.v_imp_over_v_esc?,
+        impact_angle_deg: physical.impact_angle_deg?,
+        water_retention: (water > 0.0).then(|| largest.map_or(0.0, |b| b.water_m_si / water)),
+        largest_fraction: stats.largest_fraction,
+        q_r_over_q_star_rd: ls12.map(|p| p.q_r / p.q_star_rd_oblique),
+        ls12_largest_fraction: ls12.map(|p| p.largest_fraction),
+        fragments: result.bodies.len() as u64,
+    })
+}
+
+/// The stored result: the coupling's JSON, plus `/summary` where the bodies touched.
+fn result_json(result: &EncounterResult) -> Result<Value, String> {
+    let mut value =
+        serde_json::to_value(result).map_err(|e| format!("the result does not serialise: {e}"))?;
+    if result.outcome.class != EncounterClass::NoContact {
+        let s = summary(result).ok_or("the result lacks the contact geometry of its summary")?;
+        value["summary"] =
+            serde_json::to_value(s).map_err(|e| format!("the summary does not serialise: {e}"))?;
+    }
+    Ok(value)
+}
+
+impl EncounterRunner {
+    /// A runner whose runs have at most `max_particles` (the server's per-job limit).
+    pub fn new(max_particles: u64) -> Self {
+        Self { max_particles: usize::try_from(max_particles).unwrap_or(usize::MAX).min(HARD_PARTICLE_LIMIT) }
+    }
+
+    /// The coupling options of a batch's settings: the model, the particles asked for and the
+    /// end time, everything else as `collide encounter` has it.
+    pub fn options(&self, run: &RunSettings) -> CouplingOptions {
+        CouplingOptions {
+            model: match run.model {
+                Model::Sph => ModelChoice::Sph,
+                Model::ScalingLaw => ModelChoice::ScalingLaw,
+            },
+            particles: usize::try_from(run.particles).unwrap_or(usize::MAX),
+            max_particles: self.max_particles,
+            end_time_factor: run.end_time_factor,
+            ..CouplingOptions::default()
+        }
+    }
+
+    /// The record's spec and its warnings, validated again from the stored form.
+    fn stored_spec(record: &Value) -> Result<(ImpactSpec, Vec<Warning>), String> {
+        let stored = StoredRecord::deserialize(record).map_err(|e| format!("stored record: {e}"))?;
+        let raw = EncounterRecord::deserialize(&stored.record).map_err(|e| format!("stored record: {e}"))?;
+        let spec = validate(stored.index, &raw).map_err(|errors| {
+            let list: Vec<String> = errors.iter().map(ToString::to_string).collect();
+            format!("the stored record no longer validates: {}", list.join("; "))
+        })?;
+        Ok((spec, raw.unknown_keys(stored.index)))
+    }
+}
+
+impl JobRunner for EncounterRunner {
+    fn validate(&self, records: &[Value]) -> Result<Vec<ValidatedRecord>, Vec<RecordError>> {
+        let batch = validate_values(records);
+        let errors: Vec<RecordError> = batch.errors().map(record_error).collect();
+        if !errors.is_empty() {
+            return Err(errors);
+        }
+        Ok(batch
+            .specs()
+            .map(|spec| ValidatedRecord {
+                id: spec.id.clone(),
+                derived_id: encounter_id(spec),
+                record: serde_json::to_value(StoredRecord {
+                    index: spec.index,
+                    record: records[spec.index].clone(),
+                })
+                .expect("a record and an index serialise"),
+                duplicate_of: batch.duplicates.iter().find(|d| d.index == spec.index).map(|d| d.duplicate_of),
+                warnings: batch
+                    .warnings
+                    .iter()
+                    .filter(|w| w.index == Some(spec.index))
+                    .map(warning_line)
+                    .collect(),
+            })
+            .collect())
+    }
+
+    fn check_run(&self, run: &RunSettings) -> Result<(), String> {
+        self.options(run).validate().map_err(|e| match e {
+            CouplingError::Option { field, reason } => format!("/run/{field}: {reason}"),
+            other => format!("/run: {other}"),
+        })
+    }
+
+    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Result<Evaluation, String> {
+        let (spec, warnings) = Self::stored_spec(&record.record)?;
+        match plan(&spec, &self.options(run)).map_err(|e| e.to_string())? {
+            Plan::Sph(_) => Ok(Evaluation::NeedsRun),
+            Plan::Answered(mut result) => {
+                result.add_record_warnings(&warnings);
+                let value = result_json(&result)?;
+                Ok(if result.outcome.class == EncounterClass::NoContact {
+                    Evaluation::NoContact(value)
+                } else {
+                    Evaluation::Answered(value)
+                })
+            }
+        }
+    }
+
+    fn run(&self, job: &JobInput, progress: &dyn Fn(f64) -> ControlFlow<()>) -> Result<Value, JobFailure> {
+        let (spec, warnings) = Self::stored_spec(&job.record).map_err(JobFailure::Failed)?;
+        let options = self.options(&job.run);
+        let failed = |e: CouplingError| JobFailure::Failed(format!("encounter {}: {e}", job.encounter_id));
+        // The end of the run, for progress as the fraction of the simulated span done (the
+        // plan is cheap next to the run, and `resolve` makes the same one again).
+        let end = match plan(&spec, &options).map_err(failed)? {
+            Plan::Sph(sph) => sph.settings.end_time_si,
+            Plan::Answered(_) => f64::NAN,
+        };
+        let mut start = None;
+        let outcome = resolve(&spec, &options, |event| match event {
+            RunEvent::Step { progress: p, .. } => {
+                // The run starts before contact (at ≤ 0), one step before the first report.
+                let t0 = *start.get_or_insert(p.time - p.step.dt);
+                let fraction = (p.time - t0) / (end - t0);
+                progress(if fraction.is_finite() { fraction.clamp(0.0, 1.0) } else { 0.0 })
+            }
+            RunEvent::Output { .. } => ControlFlow::Continue(()),
+        });
+        let mut result = match outcome {
+            Ok(result) => result,
+            Err(CouplingError::Stopped { .. }) => return Err(JobFailure::Stopped),
+            Err(e) => return Err(failed(e)),
+        };
+        result.add_record_warnings(&warnings);
+        let _ = progress(1.0);
+        result_json(&result).map_err(JobFailure::Failed)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn field_paths_become_pointers_inside_the_record() {
+        assert_eq!(pointer("records[3].bodies[1].x[2]", 3), "/bodies/1/x/2");
+        assert_eq!(pointer("records[0].units", 0), "/units");
+        assert_eq!(pointer("records[12]", 12), "");
+        assert_eq!(
+            pointer("records[0].bodies[0].layers[1].mass_fraction", 0),
+            "/bodies/0/layers/1/mass_fraction"
+        );
+    }
+
+    #[test]
+    fn settings_map_to_the_options_collide_encounter_uses() {
+        let runner = EncounterRunner::new(2_000_000);
+        let run = RunSettings { particles: 400, model: Model::Sph, end_time_factor: 2.0 };
+        let o = runner.options(&run);
+        let cli = CouplingOptions { particles: 400, end_time_factor: 2.0, ..CouplingOptions::default() };
+        assert_eq!(o, cli);
+        assert!(runner
+            .check_run(&RunSettings { particles: 10, ..run.clone() })
+            .unwrap_err()
+            .starts_with("/run/particles"));
+        assert!(EncounterRunner::new(1000).check_run(&RunSettings { particles: 5000, ..run }).is_err());
+    }
+}

@@ -1,0 +1,193 @@
+//! The server's own runner, the coupling, end to end: a tiny real batch (a head-on collision of
+//! two small planetesimals in SPH at a few hundred particles for one collision time, its
+//! duplicate seen from the other body, and a flyby) from POST to done. Mass and water are
+//! summed here from the result's bodies and debris, and each stored result is compared with
+//! what `collide encounter` prints for the same records and settings.
+
+use crate::support::*;
+use serde_json::{json, Value};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+/// Two planetesimals (3.4e19 kg, 30 % water, and 9.5e18 kg) touching head-on at 300 m/s, in
+/// SI, with a key the schema does not know (a warning, not an error). The same pair as
+/// `tests/cli_encounter.rs`, which runs it at the same resolution.
+fn collision() -> Value {
+    json!({"record_type": "collision", "units": {"length": "m", "time": "s", "mass": "kg"},
+        "note": "tiny",
+        "bodies": [
+            {"name": "a", "m": 3.4e19, "r": 150e3, "x": [0, 0, 0], "v": [0, 0, 0],
+             "water_mass_fraction": 0.3},
+            {"name": "b", "m": 9.5e18, "r": 100e3, "x": [249e3, 0, 0], "v": [-300, 0, 0]}]})
+}
+
+/// The same pair 2000 km apart, passing at 2 km/s 80° off the line of centres: no contact.
+fn flyby() -> Value {
+    json!({"record_type": "encounter", "t": 5, "units": {"length": "m", "time": "s", "mass": "kg"},
+        "bodies": [
+            {"name": "a", "m": 3.4e19, "r": 150e3, "x": [0, 0, 0], "v": [0, 0, 0]},
+            {"name": "b", "m": 9.5e18, "r": 100e3, "x": [2e6, 0, 0], "v": [-347.3, 1969.6, 0]}]})
+}
+
+const PARTICLES: u64 = 300;
+const END_TIME_FACTOR: f64 = 1.0;
+const THREADS: &str = "2";
+
+/// What `collide encounter` prints for `records`, one value per line.
+fn cli_lines(dir: &tempfile::TempDir, records: &[Value]) -> Vec<Value> {
+    let file = dir.path().join("records.json");
+    std::fs::write(&file, serde_json::to_string(records).unwrap()).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_collide"))
+        .arg("encounter")
+        .arg(&file)
+        .args(["--particles", &PARTICLES.to_string(), "--end-time-factor", &END_TIME_FACTOR.to_string()])
+        .args(["--model", "sph", "--threads", THREADS])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect()
+}
+
+fn sum(values: impl Iterator<Item = f64>) -> f64 {
+    values.sum()
+}
+
+/// Mass and water of the bodies and debris against the record's, in SI.
+fn assert_conserves(result: &Value) {
+    let bodies = result["bodies"].as_array().unwrap();
+    let debris = &result["debris"];
+    let m_in = 3.4e19 + 9.5e18;
+    let m_out = sum(bodies.iter().map(|b| b["m_SI"].as_f64().unwrap())) + debris["m_SI"].as_f64().unwrap();
+    assert!((m_out / m_in - 1.0).abs() < 1e-14, "mass {m_in:e} -> {m_out:e}");
+    let w_in = 0.3 * 3.4e19;
+    let w_out = sum(bodies.iter().map(|b| b["water_m_SI"].as_f64().unwrap()))
+        + debris["water_m_SI"].as_f64().unwrap();
+    assert!((w_out / w_in - 1.0).abs() < 1e-14, "water {w_in:e} -> {w_out:e}");
+}
+
+#[tokio::test]
+async fn a_tiny_real_batch_runs_in_sph_and_stores_what_collide_encounter_prints() {
+    let dir = scratch();
+    let server = Server::start_runner(
+        &db_path(&dir),
+        Runner::Encounter,
+        &["--workers", "1", "--threads-per-job", THREADS],
+        "info,sqlx=warn",
+    );
+    let c = client();
+    let mut duplicate = collision();
+    duplicate["bodies"].as_array_mut().unwrap().reverse();
+    let records = vec![collision(), duplicate, flyby()];
+    let run = json!({"particles": PARTICLES, "model": "sph", "end_time_factor": END_TIME_FACTOR});
+    let posted = Instant::now();
+    let (status, created) =
+        post_batch(&c, &server, &json!({"name": "real", "encounters": records, "run": run})).await;
+    assert_eq!(status, 202, "{created}");
+    let jobs = job_ids(&created);
+    assert_eq!(jobs.len(), 2, "the duplicate runs once: {created}");
+    assert_eq!(created["jobs"][0]["status"], "queued");
+    assert_eq!(created["jobs"][0]["encounter_id"], "a+b#0", "the coupling's id for a record without a time");
+    assert_eq!(created["jobs"][1]["status"], "no_contact", "the flyby is answered at submission");
+    assert_eq!(created["jobs"][1]["encounter_id"], "a+b@5");
+    let warnings: Vec<&str> =
+        created["warnings"].as_array().unwrap().iter().map(|w| w.as_str().unwrap()).collect();
+    assert!(warnings.contains(&"encounters[0] /note: unknown key, ignored"), "{warnings:?}");
+    assert!(warnings.contains(&"encounters[1] /note: unknown key, ignored"), "{warnings:?}");
+    assert!(warnings.contains(&"encounters[1] duplicates encounters[0]: it runs once"), "{warnings:?}");
+
+    let progress_seen = std::cell::RefCell::new(Vec::new());
+    let done = wait_for(Duration::from_secs(600), "the SPH job done", || {
+        let (c, server, id, seen) = (&c, &server, &jobs[0], &progress_seen);
+        async move {
+            let j = job(c, server, id).await;
+            seen.borrow_mut().push(j["progress"].as_f64().unwrap());
+            match j["status"].as_str().unwrap() {
+                "done" => Some(j),
+                "queued" | "running" => None,
+                other => panic!("the job ended {other}: {j}"),
+            }
+        }
+    })
+    .await;
+    let elapsed = posted.elapsed().as_secs_f64();
+    println!(
+        "POST -> done for one SPH job of {PARTICLES} particles, {END_TIME_FACTOR} collision time, \
+         {THREADS} threads: {elapsed:.2} s"
+    );
+    assert_eq!((done["attempts"].as_i64(), done["progress"].as_f64()), (Some(1), Some(1.0)));
+    let progress_seen = progress_seen.into_inner();
+    assert!(progress_seen.windows(2).all(|w| w[0] <= w[1]), "progress only grows: {progress_seen:?}");
+
+    let result = get_json(&c, &server.url(&format!("/v1/jobs/{}/result", jobs[0]))).await;
+    let flyby_result = get_json(&c, &server.url(&format!("/v1/jobs/{}/result", jobs[1]))).await;
+    assert_eq!(result["model"], "sph");
+    assert_eq!(flyby_result["model"], "none");
+    assert_conserves(&result);
+    assert_conserves(&flyby_result);
+
+    // The summary `/v1/statistics` reads comes from the result itself.
+    let summary = result["summary"].clone();
+    assert_eq!(summary["outcome_class"], result["outcome"]["class"]);
+    assert_eq!(summary["fragments"], result["bodies"].as_array().unwrap().len());
+    assert_eq!(summary["largest_fraction"], result["statistics"]["largest_fraction"]);
+    assert_eq!(summary["v_over_v_esc"], result["geometry"]["physical"]["v_imp_over_v_esc"]);
+    assert!(flyby_result.get("summary").is_none(), "a flyby has no summary");
+
+    // The same records through `collide encounter` (line 1 is the duplicate's note).
+    let lines = cli_lines(&dir, &records);
+    assert_eq!(lines.len(), 3);
+    assert_eq!(lines[1]["duplicate_of"], 0);
+    let mut stored = result.clone();
+    stored.as_object_mut().unwrap().remove("summary");
+    assert_eq!(stored, lines[0], "the job's result is what collide encounter prints");
+    assert_eq!(flyby_result, lines[2]);
+
+    let batch = created["batch_id"].as_str().unwrap();
+    let stats = get_json(&c, &server.url(&format!("/v1/statistics?batch={batch}"))).await;
+    let class = result["outcome"]["class"].as_str().unwrap();
+    assert_eq!(stats["results"], 1);
+    assert_eq!(stats["outcomes"], json!({class: 1, "no_contact": 1}));
+    assert_eq!(stats["water_retention"]["overall"]["count"], 1);
+    let sph = get_json(&c, &server.url(&format!("/v1/statistics?batch={batch}&model=sph"))).await;
+    assert_eq!((sph["results"].clone(), sph["outcomes"].clone()), (json!(1), json!({class: 1})));
+    let none = get_json(&c, &server.url(&format!("/v1/statistics?batch={batch}&model=none"))).await;
+    assert_eq!((none["results"].clone(), none["outcomes"].clone()), (json!(0), json!({"no_contact": 1})));
+
+    // The scaling law answers at once, here and in /v1/evaluate.
+    let evaluated: Value =
+        c.post(server.url("/v1/evaluate")).json(&collision()).send().await.unwrap().json().await.unwrap();
+    assert_eq!(
+        (evaluated["status"].as_str(), evaluated["result"]["model"].as_str()),
+        (Some("done"), Some("scaling-law"))
+    );
+    assert_eq!(evaluated["result"]["outcome"]["class"], "partial_accretion");
+    assert!(evaluated["result"]["summary"]["q_r_over_q_star_rd"].is_f64());
+}
+
+#[tokio::test]
+async fn the_coupling_refuses_invalid_records_and_settings_with_their_paths() {
+    let dir = scratch();
+    let db = db_path(&dir);
+    let server = Server::start_runner(&db, Runner::Encounter, &["--workers", "1"], "warn");
+    let c = client();
+    let mut bad = collision();
+    bad["bodies"][0].as_object_mut().unwrap().remove("m");
+    bad["bodies"][1]["x"] = json!([1.0, "two", 3.0]);
+    let before = row_counts(&db).await;
+    let (status, e) = post_batch(&c, &server, &json!({"encounters": [flyby(), bad]})).await;
+    assert_eq!((status, e["error"].as_str()), (422, Some("invalid_records")), "{e}");
+    let errors: Vec<(u64, &str)> = e["errors"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| (x["index"].as_u64().unwrap(), x["path"].as_str().unwrap()))
+        .collect();
+    assert!(errors.contains(&(1, "/bodies/0/m")), "{e}");
+    assert!(errors.iter().any(|&(i, p)| i == 1 && p.starts_with("/bodies/1/x")), "{e}");
+    assert!(errors.iter().all(|&(i, _)| i == 1), "{e}");
+    let (status, e) =
+        post_batch(&c, &server, &json!({"encounters": [collision()], "run": {"particles": 20}})).await;
+    assert_eq!((status, e["error"].as_str()), (422, Some("invalid_body")), "{e}");
+    assert!(e["detail"].as_str().unwrap().starts_with("/run/particles"), "{e}");
+    assert_eq!(row_counts(&db).await, before, "nothing stored");
+}
