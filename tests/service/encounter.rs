@@ -52,17 +52,21 @@ fn sum(values: impl Iterator<Item = f64>) -> f64 {
     values.sum()
 }
 
-/// Mass and water of the bodies and debris against the record's, in SI.
-fn assert_conserves(result: &Value) {
+/// Mass and water of the bodies and debris against the record's (in kg: these records are in
+/// SI).
+fn assert_conserves(record: &Value, result: &Value) {
+    let input = record["bodies"].as_array().unwrap();
+    let m_in = sum(input.iter().map(|b| b["m"].as_f64().unwrap()));
+    let w_in = sum(input.iter().map(|b| {
+        b["m"].as_f64().unwrap() * b.get("water_mass_fraction").map_or(0.0, |w| w.as_f64().unwrap())
+    }));
     let bodies = result["bodies"].as_array().unwrap();
     let debris = &result["debris"];
-    let m_in = 3.4e19 + 9.5e18;
     let m_out = sum(bodies.iter().map(|b| b["m_SI"].as_f64().unwrap())) + debris["m_SI"].as_f64().unwrap();
     assert!((m_out / m_in - 1.0).abs() < 1e-14, "mass {m_in:e} -> {m_out:e}");
-    let w_in = 0.3 * 3.4e19;
     let w_out = sum(bodies.iter().map(|b| b["water_m_SI"].as_f64().unwrap()))
         + debris["water_m_SI"].as_f64().unwrap();
-    assert!((w_out / w_in - 1.0).abs() < 1e-14, "water {w_in:e} -> {w_out:e}");
+    assert!((w_out - w_in).abs() <= 1e-14 * w_in, "water {w_in:e} -> {w_out:e}");
 }
 
 #[tokio::test]
@@ -122,8 +126,8 @@ async fn a_tiny_real_batch_runs_in_sph_and_stores_what_collide_encounter_prints(
     let flyby_result = get_json(&c, &server.url(&format!("/v1/jobs/{}/result", jobs[1]))).await;
     assert_eq!(result["model"], "sph");
     assert_eq!(flyby_result["model"], "none");
-    assert_conserves(&result);
-    assert_conserves(&flyby_result);
+    assert_conserves(&records[0], &result);
+    assert_conserves(&records[2], &flyby_result);
 
     // The summary `/v1/statistics` reads comes from the result itself.
     let summary = result["summary"].clone();
@@ -190,4 +194,42 @@ async fn the_coupling_refuses_invalid_records_and_settings_with_their_paths() {
     assert_eq!((status, e["error"].as_str()), (422, Some("invalid_body")), "{e}");
     assert!(e["detail"].as_str().unwrap().starts_with("/run/particles"), "{e}");
     assert_eq!(row_counts(&db).await, before, "nothing stored");
+}
+
+/// Cancelling a running SPH job stops it within a few steps (the observer's `Break`) and frees
+/// the worker: with `--workers 1`, the next queued job starts.
+#[tokio::test]
+async fn cancelling_a_running_sph_job_stops_it_and_the_next_one_starts() {
+    let dir = scratch();
+    let server = Server::start_runner(
+        &db_path(&dir),
+        Runner::Encounter,
+        &["--workers", "1", "--threads-per-job", THREADS],
+        "info,sqlx=warn",
+    );
+    let c = client();
+    let mut later = collision();
+    later["t"] = json!(100.0);
+    // Long enough (20 collision times at 2000 particles) that neither ends by itself here.
+    let run = json!({"particles": 2000, "model": "sph", "end_time_factor": 20.0});
+    let (status, created) =
+        post_batch(&c, &server, &json!({"encounters": [collision(), later], "run": run})).await;
+    assert_eq!(status, 202, "{created}");
+    let jobs = job_ids(&created);
+    wait_for(Duration::from_secs(120), "the first job stepping", || async {
+        let j = job(&c, &server, &jobs[0]).await;
+        (j["status"] == "running" && j["progress"].as_f64().unwrap() > 0.0).then_some(())
+    })
+    .await;
+    let canceled = Instant::now();
+    let r = c.delete(server.url(&format!("/v1/jobs/{}", jobs[0]))).send().await.unwrap();
+    assert_eq!(r.status(), 202);
+    wait_for(Duration::from_secs(30), "the next job running", || async {
+        (status_of(&c, &server, &jobs[1]).await == "running").then_some(())
+    })
+    .await;
+    println!("cancel -> next SPH job running: {:.2} s", canceled.elapsed().as_secs_f64());
+    assert_eq!(status_of(&c, &server, &jobs[0]).await, "canceled");
+    let r = c.delete(server.url(&format!("/v1/batches/{}", created["batch_id"].as_str().unwrap()))).send();
+    assert_eq!(r.await.unwrap().status(), 202);
 }
