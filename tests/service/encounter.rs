@@ -69,15 +69,20 @@ fn assert_conserves(record: &Value, result: &Value) {
     assert!((w_out - w_in).abs() <= 1e-14 * w_in, "water {w_in:e} -> {w_out:e}");
 }
 
-#[tokio::test]
-async fn a_tiny_real_batch_runs_in_sph_and_stores_what_collide_encounter_prints() {
-    let dir = scratch();
-    let server = Server::start_runner(
-        &db_path(&dir),
+/// A server with the real runner and one worker, so that jobs run one after another.
+fn one_worker_encounter_server(dir: &tempfile::TempDir) -> Server {
+    Server::start_runner(
+        &db_path(dir),
         Runner::Encounter,
         &["--workers", "1", "--threads-per-job", THREADS],
         "info,sqlx=warn",
-    );
+    )
+}
+
+#[tokio::test]
+async fn a_tiny_real_batch_runs_in_sph_and_stores_what_collide_encounter_prints() {
+    let dir = scratch();
+    let server = one_worker_encounter_server(&dir);
     let c = client();
     let mut duplicate = collision();
     duplicate["bodies"].as_array_mut().unwrap().reverse();
@@ -201,12 +206,7 @@ async fn the_coupling_refuses_invalid_records_and_settings_with_their_paths() {
 #[tokio::test]
 async fn cancelling_a_running_sph_job_stops_it_and_the_next_one_starts() {
     let dir = scratch();
-    let server = Server::start_runner(
-        &db_path(&dir),
-        Runner::Encounter,
-        &["--workers", "1", "--threads-per-job", THREADS],
-        "info,sqlx=warn",
-    );
+    let server = one_worker_encounter_server(&dir);
     let c = client();
     let mut later = collision();
     later["t"] = json!(100.0);
