@@ -21,6 +21,7 @@ services:
       COLLIDE_MAX_QUEUE: "100000"
       COLLIDE_LEASE_SECONDS: "15"
       COLLIDE_MAX_ATTEMPTS: "3"
+      COLLIDE_CHECKPOINT_SECONDS: "300"   # checkpoints go beside the database, on the volume
       COLLIDE_LOG: "info,sqlx=warn"
     ports:
       - "127.0.0.1:8080:8080"

@@ -23,6 +23,17 @@ pub struct Settings {
     pub insecure: bool,
     pub limits: Limits,
     pub queue: QueueSettings,
+    pub checkpoints: CheckpointSettings,
+}
+
+/// Where and how often running SPH jobs save their state, so that a job put back in the queue
+/// (a shutdown, a crash, a lost lease) resumes where it was instead of starting over.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CheckpointSettings {
+    /// One file per running job, `<job id>.ckpt`, removed when the job ends.
+    pub dir: PathBuf,
+    /// Wall time between two saves of a running job; a stopped job (shutdown) saves at once.
+    pub every: Duration,
 }
 
 /// What one request may ask for.
@@ -69,6 +80,16 @@ pub const DEFAULT_MAX_QUEUE: usize = 100_000;
 /// server's jobs restart within half a minute of the next start.
 pub const DEFAULT_LEASE_SECONDS: f64 = 15.0;
 pub const DEFAULT_MAX_ATTEMPTS: u32 = 3;
+/// A save costs about one step's worth of writing (the particle state, tens of MB at the
+/// largest runs); every five minutes a crash loses at most that much of a run of hours.
+pub const DEFAULT_CHECKPOINT_SECONDS: f64 = 300.0;
+
+/// The checkpoint folder beside the database: `collide.db` keeps its in `collide.db.checkpoints`.
+pub fn default_checkpoint_dir(db: &Path) -> PathBuf {
+    let mut name = db.file_name().map(|n| n.to_os_string()).unwrap_or_else(|| "collide.db".into());
+    name.push(".checkpoints");
+    db.with_file_name(name)
+}
 
 /// The settings as given (flags and environment, or a file), each optional.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
@@ -86,6 +107,8 @@ pub struct Partial {
     pub max_queue: Option<usize>,
     pub lease_seconds: Option<f64>,
     pub max_attempts: Option<u32>,
+    pub checkpoint_dir: Option<PathBuf>,
+    pub checkpoint_seconds: Option<f64>,
 }
 
 impl Partial {
@@ -111,6 +134,8 @@ impl Partial {
             max_queue: self.max_queue.or(other.max_queue),
             lease_seconds: self.lease_seconds.or(other.lease_seconds),
             max_attempts: self.max_attempts.or(other.max_attempts),
+            checkpoint_dir: self.checkpoint_dir.or(other.checkpoint_dir),
+            checkpoint_seconds: self.checkpoint_seconds.or(other.checkpoint_seconds),
         }
     }
 
@@ -141,6 +166,11 @@ impl Partial {
         if !(lease_seconds.is_finite() && lease_seconds > 0.0) {
             bail!("lease_seconds must be positive (got {lease_seconds})");
         }
+        let checkpoint_seconds = self.checkpoint_seconds.unwrap_or(DEFAULT_CHECKPOINT_SECONDS);
+        if !(checkpoint_seconds.is_finite() && checkpoint_seconds > 0.0) {
+            bail!("checkpoint_seconds must be positive (got {checkpoint_seconds})");
+        }
+        let db = self.db.unwrap_or_else(|| PathBuf::from(DEFAULT_DB));
         let positive = |name: &str, n: usize| {
             if n == 0 {
                 bail!("{name} must be at least 1");
@@ -149,7 +179,11 @@ impl Partial {
         };
         Ok(Settings {
             bind,
-            db: self.db.unwrap_or_else(|| PathBuf::from(DEFAULT_DB)),
+            checkpoints: CheckpointSettings {
+                dir: self.checkpoint_dir.unwrap_or_else(|| default_checkpoint_dir(&db)),
+                every: Duration::from_secs_f64(checkpoint_seconds),
+            },
+            db,
             workers: positive("workers", self.workers.unwrap_or(DEFAULT_WORKERS))?,
             threads_per_job: positive("threads_per_job", self.threads_per_job.unwrap_or(cores))?,
             token,
@@ -188,6 +222,8 @@ mod tests {
         assert_eq!(s.queue.lease, Duration::from_secs_f64(4.5));
         assert_eq!(s.limits.max_body_bytes, DEFAULT_MAX_BODY_BYTES);
         assert_eq!(s.bind.to_string(), DEFAULT_BIND);
+        assert_eq!(s.checkpoints.dir, PathBuf::from("./collide.db.checkpoints"));
+        assert_eq!(s.checkpoints.every, Duration::from_secs_f64(DEFAULT_CHECKPOINT_SECONDS));
         std::fs::write(&file, "wokers = 3\n").unwrap();
         assert!(format!("{:#}", Partial::from_file(&file).unwrap_err()).contains("unknown field"));
         std::fs::remove_dir_all(&dir).unwrap();

@@ -26,6 +26,7 @@ impl Application {
         let pool = crate::db::open(&settings.db).await?;
         let pragmas = crate::db::pragmas(&pool).await?;
         tracing::info!(db = %settings.db.display(), ?pragmas, "database open");
+        crate::worker::checkpoints::prepare(&pool, &settings.checkpoints.dir).await?;
         let state = AppState {
             pool,
             runner,
@@ -51,6 +52,7 @@ impl Application {
             controls: self.state.controls.clone(),
             metrics: self.state.metrics.clone(),
             queue: s.queue.clone(),
+            checkpoints: s.checkpoints.clone(),
             threads_per_job: s.threads_per_job,
             wake: self.state.wake.clone(),
         });

@@ -19,6 +19,16 @@ use sha2::{Digest, Sha256};
 use std::collections::{HashMap, HashSet};
 use uuid::Uuid;
 
+/// The SHA-256 of the body as canonical JSON (keys sorted, no whitespace: serde_json's `Value`
+/// keeps objects in key order), so that a client's retry that re-serialises the same batch
+/// with another key order or spacing still counts as the same body for its Idempotency-Key.
+fn body_digest(bytes: &[u8]) -> String {
+    let canonical = serde_json::from_slice::<serde_json::Value>(bytes)
+        .map(|v| v.to_string().into_bytes())
+        .unwrap_or_else(|_| bytes.to_vec());
+    format!("{:x}", Sha256::digest(canonical))
+}
+
 /// The longest Idempotency-Key accepted.
 const MAX_IDEMPOTENCY_KEY: usize = 255;
 const DEFAULT_PAGE: u32 = 100;
@@ -193,7 +203,7 @@ pub async fn create_batch(
         campaign: req.campaign,
         run,
         idempotency_key: key,
-        body_sha256: format!("{:x}", Sha256::digest(&bytes)),
+        body_sha256: body_digest(&bytes),
         warnings: warnings.clone(),
     };
     match batches::submit(&state.pool, &batch, &new_jobs, limits.max_queue).await? {
@@ -330,7 +340,8 @@ pub async fn cancel_job(State(state): State<AppState>, IdPath(id): IdPath) -> Re
     }
 }
 
-/// The result of a done job (a no_contact job's answer too); 409 naming the status otherwise.
+/// The result of a done job; 409 naming the status otherwise. A `no_contact` job has no
+/// result to feed back: the bodies miss and go on unchanged, as the job's status says.
 #[utoipa::path(get, path = "/v1/jobs/{id}/result", tag = "jobs",
     params(("id" = Uuid, Path, description = "Job id")),
     responses((status = 200, description = "The result JSON", body = Object),
@@ -338,10 +349,15 @@ pub async fn cancel_job(State(state): State<AppState>, IdPath(id): IdPath) -> Re
 pub async fn get_result(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Response, ApiError> {
     let row = jobs::get(&state.pool, id).await?.ok_or_else(|| ApiError::NotFound(format!("no job {id}")))?;
     let status = row.status();
-    if !matches!(status, JobStatus::Done | JobStatus::NoContact) {
+    if status != JobStatus::Done {
+        let why = match status {
+            JobStatus::NoContact => ": the bodies miss and go on unchanged, so there is no result",
+            JobStatus::Failed | JobStatus::Canceled => ", so there is no result",
+            _ => ": no result yet",
+        };
         return Err(ApiError::Conflict {
             code: "not_done",
-            detail: format!("job {id} is {}: no result", status.as_str()),
+            detail: format!("job {id} is {}{why}", status.as_str()),
         });
     }
     let result = results::get(&state.pool, id).await?.ok_or_else(|| {
@@ -432,4 +448,18 @@ pub async fn no_route(uri: axum::http::Uri) -> ApiError {
 
 pub async fn method_not_allowed() -> ApiError {
     ApiError::MethodNotAllowed
+}
+
+#[cfg(test)]
+mod tests {
+    use super::body_digest;
+
+    #[test]
+    fn the_idempotency_digest_ignores_key_order_and_spacing_but_not_values() {
+        let a = body_digest(br#"{"encounters": [{"t": 1, "bodies": []}], "name": "x"}"#);
+        let b = body_digest(br#"{"name":"x","encounters":[{"bodies":[],"t":1}]}"#);
+        let c = body_digest(br#"{"name":"x","encounters":[{"bodies":[],"t":2}]}"#);
+        assert_eq!(a, b);
+        assert_ne!(a, c);
+    }
 }

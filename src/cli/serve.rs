@@ -66,6 +66,12 @@ pub struct ServeArgs {
     /// Claims before a crashing (panicking or lease-losing) job fails [default: 3].
     #[arg(long, env = "COLLIDE_MAX_ATTEMPTS")]
     pub max_attempts: Option<u32>,
+    /// Folder of the running jobs' checkpoints [default: the database's path + `.checkpoints`].
+    #[arg(long, env = "COLLIDE_CHECKPOINT_DIR")]
+    pub checkpoint_dir: Option<PathBuf>,
+    /// Seconds between two checkpoints of a running SPH job [default: 300].
+    #[arg(long, env = "COLLIDE_CHECKPOINT_SECONDS")]
+    pub checkpoint_seconds: Option<f64>,
     /// Test hook, hidden from --help: `stand-in` swaps the coupling for the stand-in runner
     /// the service tests drive. Not a setting (no variable, no config key), so that no
     /// deployment can pick it by accident.
@@ -91,6 +97,8 @@ impl ServeArgs {
             max_queue: self.max_queue,
             lease_seconds: self.lease_seconds,
             max_attempts: self.max_attempts,
+            checkpoint_dir: self.checkpoint_dir.clone(),
+            checkpoint_seconds: self.checkpoint_seconds,
         }
     }
 }

@@ -1,7 +1,10 @@
 //! [`EncounterRunner`]: the server's runner, the coupling of issue 5 behind the service's
 //! [`JobRunner`] seam. Records are checked by `impact::encounter`, flybys and the scaling law
 //! are answered at submission by `impact::coupling::plan`, and SPH jobs run through
-//! `impact::coupling::resolve` on the worker's rayon pool.
+//! `impact::coupling`'s [`impact::coupling::SphRun`] on the worker's rayon pool. A run saves
+//! its state to the job's checkpoint file every `checkpoint_seconds` and when it is stopped,
+//! and a requeued job resumes from that file: since runs are deterministic, the result is
+//! bit for bit the one of an uninterrupted run.
 //!
 //! A job's result is exactly the JSON line `collide encounter` prints for the same record (at
 //! the same place in its batch) and settings, plus the [`ResultSummary`] at `/summary` that
@@ -14,20 +17,23 @@
 //!   service does not set. SPH runs are bit-identical for any thread count
 //!   (ARCHITECTURE.md, "Determinism"), so the worker's pool size does not matter.
 
+use super::checkpoints;
 use super::runner::{
     Evaluation, JobFailure, JobInput, JobRunner, Model, RecordError, ResultSummary, RunSettings,
     ValidatedRecord,
 };
 use impact::coupling::{
-    encounter_id, plan, resolve, CouplingError, CouplingOptions, EncounterClass, EncounterResult,
-    ModelChoice, Plan, HARD_PARTICLE_LIMIT,
+    encounter_id, plan, CouplingError, CouplingOptions, EncounterClass, EncounterResult, ModelChoice, Plan,
+    HARD_PARTICLE_LIMIT,
 };
 use impact::encounter::{validate, validate_values, EncounterRecord, FieldError, ImpactSpec, Warning};
 use impact::run::RunEvent;
 use impact::statistics::OutcomeClass;
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use sph::RunEnd;
 use std::ops::ControlFlow;
+use std::time::Instant;
 
 /// The coupling as a [`JobRunner`].
 #[derive(Clone, Debug)]
@@ -206,27 +212,60 @@ impl JobRunner for EncounterRunner {
         let (spec, warnings) = Self::stored_spec(&job.record).map_err(JobFailure::Failed)?;
         let options = self.options(&job.run);
         let failed = |e: CouplingError| JobFailure::Failed(format!("encounter {}: {e}", job.encounter_id));
-        // The end of the run, for progress as the fraction of the simulated span done (the
-        // plan is cheap next to the run, and `resolve` makes the same one again).
-        let end = match plan(&spec, &options).map_err(failed)? {
-            Plan::Sph(sph) => sph.settings.end_time_si,
-            Plan::Answered(_) => f64::NAN,
-        };
-        let mut start = None;
-        let outcome = resolve(&spec, &options, |event| match event {
-            RunEvent::Step { progress: p, .. } => {
-                // The run starts before contact (at ≤ 0), one step before the first report.
-                let t0 = *start.get_or_insert(p.time - p.step.dt);
-                let fraction = (p.time - t0) / (end - t0);
-                progress(if fraction.is_finite() { fraction.clamp(0.0, 1.0) } else { 0.0 })
+        let sph = match plan(&spec, &options).map_err(failed)? {
+            Plan::Sph(sph) => sph,
+            Plan::Answered(mut result) => {
+                result.add_record_warnings(&warnings);
+                return result_json(&result).map_err(JobFailure::Failed);
             }
-            RunEvent::Output { .. } => ControlFlow::Continue(()),
-        });
-        let mut result = match outcome {
-            Ok(result) => result,
-            Err(CouplingError::Stopped { .. }) => return Err(JobFailure::Stopped),
-            Err(e) => return Err(failed(e)),
         };
+        let file = &job.checkpoint.path;
+        let resumed = checkpoints::load(file).and_then(|saved| match sph.resume(saved) {
+            Ok(run) => Some(run),
+            Err(e) => {
+                tracing::warn!(file = %file.display(), error = %e, "the checkpoint does not fit the job: starting over");
+                None
+            }
+        });
+        let mut run = match resumed {
+            Some(run) => {
+                tracing::info!(time = run.times().0, "resuming from the checkpoint");
+                run
+            }
+            None => sph.start().map_err(failed)?,
+        };
+        let (_, start, end) = run.times();
+        loop {
+            let last_save = Instant::now();
+            let mut save_due = false;
+            let reached = run
+                .advance(|event| match event {
+                    RunEvent::Step { progress: p, .. } => {
+                        let fraction = (p.time - start) / (end - start);
+                        if progress(if fraction.is_finite() { fraction.clamp(0.0, 1.0) } else { 0.0 })
+                            .is_break()
+                        {
+                            return ControlFlow::Break(());
+                        }
+                        save_due = last_save.elapsed() >= job.checkpoint.every;
+                        if save_due {
+                            ControlFlow::Break(())
+                        } else {
+                            ControlFlow::Continue(())
+                        }
+                    }
+                    RunEvent::Output { .. } => ControlFlow::Continue(()),
+                })
+                .map_err(failed)?;
+            if reached == RunEnd::Reached {
+                break;
+            }
+            checkpoints::save(file, run.save());
+            if !save_due {
+                return Err(JobFailure::Stopped);
+            }
+        }
+        let mut result = run.finish().map_err(failed)?;
         result.add_record_warnings(&warnings);
         let _ = progress(1.0);
         result_json(&result).map_err(JobFailure::Failed)

@@ -3,12 +3,13 @@
 //! reaper that puts jobs with expired leases back in the queue.
 
 pub mod cancel;
+pub mod checkpoints;
 pub mod encounter;
 mod run;
 pub mod runner;
 pub mod stand_in;
 
-use crate::config::QueueSettings;
+use crate::config::{CheckpointSettings, QueueSettings};
 use crate::telemetry::Metrics;
 use cancel::Controls;
 use runner::JobRunner;
@@ -31,6 +32,7 @@ pub struct WorkerContext {
     pub controls: Arc<Controls>,
     pub metrics: Arc<Metrics>,
     pub queue: QueueSettings,
+    pub checkpoints: CheckpointSettings,
     pub threads_per_job: usize,
     /// Notified when jobs are queued, so an idle worker starts at once.
     pub wake: Arc<Notify>,

@@ -1,7 +1,8 @@
 //! One claimed job, from claim to its final write: the run on the worker's rayon pool, the
 //! heartbeat that writes progress and renews the lease, and what each ending becomes.
 
-use super::runner::{JobFailure, JobInput};
+use super::checkpoints;
+use super::runner::{JobCheckpoint, JobFailure, JobInput};
 use super::WorkerContext;
 use crate::db::jobs::{self, Claimed, JobStatus, Lease};
 use std::ops::ControlFlow;
@@ -57,6 +58,7 @@ async fn run_claimed(
     let mut tick = tokio::time::interval(ctx.queue.heartbeat());
     tick.tick().await;
     let mut shutting_down = false;
+    let mut claim_lost = false;
     let outcome = loop {
         tokio::select! {
             r = &mut task => break r,
@@ -64,6 +66,7 @@ async fn run_claimed(
                 Ok(true) => {}
                 Ok(false) => {
                     tracing::info!("claim gone (cancelled, or the lease expired): stopping the run");
+                    claim_lost = true;
                     control.stop();
                 }
                 Err(e) => tracing::warn!(error = %e, "progress write failed"),
@@ -76,6 +79,14 @@ async fn run_claimed(
     };
     ctx.controls.remove(&job.id);
     let seconds = started.elapsed().as_secs_f64();
+    // Only a job going back to the queue (a shutdown; a panic, which is retried) resumes from
+    // its saved state; every other ending is final, or (a stop for a lost claim) belongs to
+    // the attempt that holds the job now.
+    let keep_checkpoint = matches!(&outcome, Ok(Err(JobFailure::Stopped)) if shutting_down)
+        || matches!(&outcome, Err(e) if e.is_panic());
+    if !keep_checkpoint && !claim_lost {
+        checkpoints::remove(&ctx.checkpoints.dir, &job.id);
+    }
     let written = match outcome {
         Ok(Ok(result)) => jobs::complete(&ctx.pool, &lease, &result).await.inspect(|&ok| {
             if ok {
@@ -139,5 +150,9 @@ fn job_input(ctx: &WorkerContext, job: &Claimed) -> Result<JobInput, String> {
         record: serde_json::from_str(&job.record).map_err(|e| format!("stored record: {e}"))?,
         run: serde_json::from_str(&job.run).map_err(|e| format!("stored run settings: {e}"))?,
         threads: ctx.threads_per_job,
+        checkpoint: JobCheckpoint {
+            path: checkpoints::path(&ctx.checkpoints.dir, &job.id),
+            every: ctx.checkpoints.every,
+        },
     })
 }

@@ -122,6 +122,17 @@ pub struct JobInput {
     pub run: RunSettings,
     /// The threads of the rayon pool the run is executing on.
     pub threads: usize,
+    /// Where the run saves its state and how often. A runner that can save resumes from the
+    /// file when it exists (the job was requeued), saves every `every` and when stopped; the
+    /// service removes the file once the job has ended. A runner without saved states ignores it.
+    pub checkpoint: JobCheckpoint,
+}
+
+/// The checkpoint file of one job.
+#[derive(Clone, Debug)]
+pub struct JobCheckpoint {
+    pub path: std::path::PathBuf,
+    pub every: std::time::Duration,
 }
 
 /// Why a run ended without a result.

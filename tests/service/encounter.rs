@@ -9,18 +9,6 @@ use serde_json::{json, Value};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-/// Two planetesimals (3.4e19 kg, 30 % water, and 9.5e18 kg) touching head-on at 300 m/s, in
-/// SI, with a key the schema does not know (a warning, not an error). The same pair as
-/// `tests/cli_encounter.rs`, which runs it at the same resolution.
-fn collision() -> Value {
-    json!({"record_type": "collision", "units": {"length": "m", "time": "s", "mass": "kg"},
-        "note": "tiny",
-        "bodies": [
-            {"name": "a", "m": 3.4e19, "r": 150e3, "x": [0, 0, 0], "v": [0, 0, 0],
-             "water_mass_fraction": 0.3},
-            {"name": "b", "m": 9.5e18, "r": 100e3, "x": [249e3, 0, 0], "v": [-300, 0, 0]}]})
-}
-
 /// The same pair 2000 km apart, passing at 2 km/s 80° off the line of centres: no contact.
 fn flyby() -> Value {
     json!({"record_type": "encounter", "t": 5, "units": {"length": "m", "time": "s", "mass": "kg"},
@@ -33,14 +21,24 @@ const PARTICLES: u64 = 300;
 const END_TIME_FACTOR: f64 = 1.0;
 const THREADS: &str = "2";
 
-/// What `collide encounter` prints for `records`, one value per line.
+/// What `collide encounter` prints for `records` at the tests' resolution, one value per line.
 fn cli_lines(dir: &tempfile::TempDir, records: &[Value]) -> Vec<Value> {
+    cli_lines_at(dir, records, PARTICLES, END_TIME_FACTOR)
+}
+
+/// What `collide encounter` prints for `records` with these settings, one value per line.
+fn cli_lines_at(
+    dir: &tempfile::TempDir,
+    records: &[Value],
+    particles: u64,
+    end_time_factor: f64,
+) -> Vec<Value> {
     let file = dir.path().join("records.json");
     std::fs::write(&file, serde_json::to_string(records).unwrap()).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_collide"))
         .arg("encounter")
         .arg(&file)
-        .args(["--particles", &PARTICLES.to_string(), "--end-time-factor", &END_TIME_FACTOR.to_string()])
+        .args(["--particles", &particles.to_string(), "--end-time-factor", &end_time_factor.to_string()])
         .args(["--model", "sph", "--threads", THREADS])
         .output()
         .unwrap();
@@ -84,9 +82,9 @@ async fn a_tiny_real_batch_runs_in_sph_and_stores_what_collide_encounter_prints(
     let dir = scratch();
     let server = one_worker_encounter_server(&dir);
     let c = client();
-    let mut duplicate = collision();
+    let mut duplicate = tiny_collision();
     duplicate["bodies"].as_array_mut().unwrap().reverse();
-    let records = vec![collision(), duplicate, flyby()];
+    let records = vec![tiny_collision(), duplicate, flyby()];
     let run = json!({"particles": PARTICLES, "model": "sph", "end_time_factor": END_TIME_FACTOR});
     let posted = Instant::now();
     let (status, created) =
@@ -128,11 +126,10 @@ async fn a_tiny_real_batch_runs_in_sph_and_stores_what_collide_encounter_prints(
     assert!(progress_seen.windows(2).all(|w| w[0] <= w[1]), "progress only grows: {progress_seen:?}");
 
     let result = get_json(&c, &server.url(&format!("/v1/jobs/{}/result", jobs[0]))).await;
-    let flyby_result = get_json(&c, &server.url(&format!("/v1/jobs/{}/result", jobs[1]))).await;
+    let flyby = c.get(server.url(&format!("/v1/jobs/{}/result", jobs[1]))).send().await.unwrap();
+    assert_eq!(flyby.status(), 409, "a flyby has no result: its bodies go on unchanged");
     assert_eq!(result["model"], "sph");
-    assert_eq!(flyby_result["model"], "none");
     assert_conserves(&records[0], &result);
-    assert_conserves(&records[2], &flyby_result);
 
     // The summary `/v1/statistics` reads comes from the result itself.
     let summary = result["summary"].clone();
@@ -140,7 +137,6 @@ async fn a_tiny_real_batch_runs_in_sph_and_stores_what_collide_encounter_prints(
     assert_eq!(summary["fragments"], result["bodies"].as_array().unwrap().len());
     assert_eq!(summary["largest_fraction"], result["statistics"]["largest_fraction"]);
     assert_eq!(summary["v_over_v_esc"], result["geometry"]["physical"]["v_imp_over_v_esc"]);
-    assert!(flyby_result.get("summary").is_none(), "a flyby has no summary");
 
     // The same records through `collide encounter` (line 1 is the duplicate's note).
     let lines = cli_lines(&dir, &records);
@@ -149,7 +145,7 @@ async fn a_tiny_real_batch_runs_in_sph_and_stores_what_collide_encounter_prints(
     let mut stored = result.clone();
     stored.as_object_mut().unwrap().remove("summary");
     assert_eq!(stored, lines[0], "the job's result is what collide encounter prints");
-    assert_eq!(flyby_result, lines[2]);
+    assert_eq!(lines[2]["model"], "none", "collide encounter answers the flyby without a run");
 
     let batch = created["batch_id"].as_str().unwrap();
     let stats = get_json(&c, &server.url(&format!("/v1/statistics?batch={batch}"))).await;
@@ -163,8 +159,15 @@ async fn a_tiny_real_batch_runs_in_sph_and_stores_what_collide_encounter_prints(
     assert_eq!((none["results"].clone(), none["outcomes"].clone()), (json!(0), json!({"no_contact": 1})));
 
     // The scaling law answers at once, here and in /v1/evaluate.
-    let evaluated: Value =
-        c.post(server.url("/v1/evaluate")).json(&collision()).send().await.unwrap().json().await.unwrap();
+    let evaluated: Value = c
+        .post(server.url("/v1/evaluate"))
+        .json(&tiny_collision())
+        .send()
+        .await
+        .unwrap()
+        .json()
+        .await
+        .unwrap();
     assert_eq!(
         (evaluated["status"].as_str(), evaluated["result"]["model"].as_str()),
         (Some("done"), Some("scaling-law"))
@@ -179,7 +182,7 @@ async fn the_coupling_refuses_invalid_records_and_settings_with_their_paths() {
     let db = db_path(&dir);
     let server = Server::start_runner(&db, Runner::Encounter, &["--workers", "1"], "warn");
     let c = client();
-    let mut bad = collision();
+    let mut bad = tiny_collision();
     bad["bodies"][0].as_object_mut().unwrap().remove("m");
     bad["bodies"][1]["x"] = json!([1.0, "two", 3.0]);
     let before = row_counts(&db).await;
@@ -195,7 +198,7 @@ async fn the_coupling_refuses_invalid_records_and_settings_with_their_paths() {
     assert!(errors.iter().any(|&(i, p)| i == 1 && p.starts_with("/bodies/1/x")), "{e}");
     assert!(errors.iter().all(|&(i, _)| i == 1), "{e}");
     let (status, e) =
-        post_batch(&c, &server, &json!({"encounters": [collision()], "run": {"particles": 20}})).await;
+        post_batch(&c, &server, &json!({"encounters": [tiny_collision()], "run": {"particles": 20}})).await;
     assert_eq!((status, e["error"].as_str()), (422, Some("invalid_body")), "{e}");
     assert!(e["detail"].as_str().unwrap().starts_with("/run/particles"), "{e}");
     assert_eq!(row_counts(&db).await, before, "nothing stored");
@@ -208,12 +211,12 @@ async fn cancelling_a_running_sph_job_stops_it_and_the_next_one_starts() {
     let dir = scratch();
     let server = one_worker_encounter_server(&dir);
     let c = client();
-    let mut later = collision();
+    let mut later = tiny_collision();
     later["t"] = json!(100.0);
     // Long enough (20 collision times at 2000 particles) that neither ends by itself here.
     let run = json!({"particles": 2000, "model": "sph", "end_time_factor": 20.0});
     let (status, created) =
-        post_batch(&c, &server, &json!({"encounters": [collision(), later], "run": run})).await;
+        post_batch(&c, &server, &json!({"encounters": [tiny_collision(), later], "run": run})).await;
     assert_eq!(status, 202, "{created}");
     let jobs = job_ids(&created);
     wait_for(Duration::from_secs(120), "the first job stepping", || async {
@@ -232,4 +235,97 @@ async fn cancelling_a_running_sph_job_stops_it_and_the_next_one_starts() {
     assert_eq!(status_of(&c, &server, &jobs[0]).await, "canceled");
     let r = c.delete(server.url(&format!("/v1/batches/{}", created["batch_id"].as_str().unwrap()))).send();
     assert_eq!(r.await.unwrap().status(), 202);
+}
+
+/// Some(progress) once job `id` runs in attempt `attempt` with progress above `at_least`;
+/// panics if it has ended.
+async fn progress_over(
+    c: &reqwest::Client,
+    server: &Server,
+    id: &str,
+    attempt: i64,
+    at_least: f64,
+) -> Option<f64> {
+    let j = job(c, server, id).await;
+    assert!(matches!(j["status"].as_str(), Some("queued" | "running")), "the job ended early: {j}");
+    let p = j["progress"].as_f64().unwrap();
+    (j["status"] == "running" && j["attempts"] == attempt && p > at_least).then_some(p)
+}
+
+/// A real SPH job survives both ways a server can go away, and resumes each time from its
+/// checkpoint rather than starting over: SIGTERM saves its state and puts it back in the
+/// queue; SIGKILL leaves the last periodic save (every 0.5 s here), and the job comes back
+/// when its lease expires. After both, its result is exactly what `collide encounter` prints
+/// for the record in one uninterrupted run (runs are deterministic, so a resumed run that
+/// lost or repeated anything would differ), and its checkpoint file is gone.
+#[tokio::test]
+async fn a_real_job_resumes_from_its_checkpoint_after_sigterm_and_sigkill() {
+    const RESUMED_PARTICLES: u64 = 400;
+    const RESUMED_END_TIME_FACTOR: f64 = 3.0;
+    let dir = scratch();
+    let db = db_path(&dir);
+    let args = [
+        "--workers",
+        "1",
+        "--threads-per-job",
+        THREADS,
+        "--lease-seconds",
+        "3",
+        "--max-attempts",
+        "5",
+        "--checkpoint-seconds",
+        "0.5",
+    ];
+    let start =
+        || Server::start_runner(&db, Runner::Encounter, &args, "info,sqlx=warn,collide::telemetry=warn");
+    let c = client();
+    let mut server = start();
+    let run =
+        json!({"particles": RESUMED_PARTICLES, "model": "sph", "end_time_factor": RESUMED_END_TIME_FACTOR});
+    let (status, created) =
+        post_batch(&c, &server, &json!({"encounters": [tiny_collision()], "run": run})).await;
+    assert_eq!(status, 202, "{created}");
+    let id = job_ids(&created)[0].clone();
+    let checkpoint = dir.path().join("collide.db.checkpoints").join(format!("{id}.ckpt"));
+
+    let before_term =
+        wait_for(Duration::from_secs(120), "a quarter done", || progress_over(&c, &server, &id, 1, 0.25))
+            .await;
+    assert!(server.terminate(Duration::from_secs(20)).success());
+    assert!(checkpoint.exists(), "SIGTERM saves the running job's state");
+    let server = start();
+    let resumed = wait_for(Duration::from_secs(60), "progress after the restart", || {
+        progress_over(&c, &server, &id, 2, 0.0)
+    })
+    .await;
+    assert!(
+        resumed >= before_term,
+        "resumed at {resumed}, not from the start (was {before_term} at SIGTERM)"
+    );
+
+    let mut server = server;
+    let before_kill = wait_for(Duration::from_secs(120), "two thirds done", || {
+        progress_over(&c, &server, &id, 2, resumed.max(0.6))
+    })
+    .await;
+    server.kill();
+    let server = start();
+    let resumed = wait_for(Duration::from_secs(60), "progress after the lease expired", || {
+        progress_over(&c, &server, &id, 3, 0.0)
+    })
+    .await;
+    assert!(resumed > 0.6 * before_kill, "resumed at {resumed} after a kill at {before_kill}");
+    let done = wait_for(Duration::from_secs(120), "the job done", || async {
+        let j = job(&c, &server, &id).await;
+        (j["status"] == "done").then_some(j)
+    })
+    .await;
+    assert_eq!(done["attempts"], 3, "one attempt per start: {done}");
+    assert!(!checkpoint.exists(), "the checkpoint of a finished job is removed");
+    let result = get_json(&c, &server.url(&format!("/v1/jobs/{id}/result"))).await;
+    let mut stored = result.clone();
+    stored.as_object_mut().unwrap().remove("summary");
+    let line = cli_lines_at(&dir, &[tiny_collision()], RESUMED_PARTICLES, RESUMED_END_TIME_FACTOR).remove(0);
+    assert_eq!(stored, line, "the twice-resumed job's result is the uninterrupted run's");
+    println!("resumed at {resumed:.3} after SIGKILL at {before_kill:.3}; after SIGTERM at {before_term:.3}");
 }

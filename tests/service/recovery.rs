@@ -1,5 +1,7 @@
 //! Never lost, never run twice: a SIGKILLed server's running jobs are requeued once their
-//! leases expire, and a SIGTERMed server puts them back in the queue itself.
+//! leases expire (real SPH jobs, the server's own runner), and a SIGTERMed server puts them back
+//! in the queue itself (the stand-in; `encounter.rs` SIGTERMs and SIGKILLs a real job and checks
+//! that it resumes from its checkpoint to the uninterrupted run's result).
 
 use crate::support::*;
 use serde_json::json;
@@ -32,15 +34,25 @@ async fn results_per_job(db: &std::path::Path) -> Vec<(String, i64)> {
 async fn after_a_sigkill_every_job_finishes_once_and_only_the_running_ones_ran_twice() {
     let dir = scratch();
     let db = db_path(&dir);
-    let args = ["--workers", "2", "--threads-per-job", "1", "--lease-seconds", "2"];
-    let mut server = Server::start(&db, &args);
+    let args =
+        ["--workers", "2", "--threads-per-job", "1", "--lease-seconds", "2", "--checkpoint-seconds", "1"];
+    let start =
+        || Server::start_runner(&db, Runner::Encounter, &args, "info,sqlx=warn,collide::telemetry=warn");
+    let mut server = start();
     let c = client();
-    let records: Vec<_> = (0..4).map(record).collect();
-    let (status, created) =
-        post_batch(&c, &server, &json!({"encounters": records, "run": {"particles": 1200}})).await;
-    assert_eq!(status, 202);
+    // Four real SPH jobs of a few seconds each on one thread (the same pair at four times).
+    let records: Vec<_> = (0..4)
+        .map(|i| {
+            let mut r = tiny_collision();
+            r["t"] = json!(i);
+            r
+        })
+        .collect();
+    let run = json!({"particles": 400, "model": "sph", "end_time_factor": 2.0});
+    let (status, created) = post_batch(&c, &server, &json!({"encounters": records, "run": run})).await;
+    assert_eq!(status, 202, "{created}");
     let ids = job_ids(&created);
-    wait_for(Duration::from_secs(10), "two jobs under way", || async {
+    wait_for(Duration::from_secs(60), "two jobs under way", || async {
         let page = get_json(&c, &server.url("/v1/jobs?status=running")).await;
         let under_way =
             page["jobs"].as_array().unwrap().iter().filter(|j| j["progress"].as_f64().unwrap() > 0.0).count();
@@ -53,8 +65,8 @@ async fn after_a_sigkill_every_job_finishes_once_and_only_the_running_ones_ran_t
     assert!(!running.is_empty() && running.len() <= 2, "jobs running at the kill: {running:?}");
 
     let restarted = Instant::now();
-    let server = Server::start(&db, &args);
-    wait_for(Duration::from_secs(40), "every job done after the restart", || async {
+    let server = start();
+    wait_for(Duration::from_secs(180), "every job done after the restart", || async {
         let page = get_json(&c, &server.url("/v1/jobs?status=done")).await;
         (page["jobs"].as_array().unwrap().len() == ids.len()).then_some(())
     })
@@ -76,6 +88,8 @@ async fn after_a_sigkill_every_job_finishes_once_and_only_the_running_ones_ran_t
     let per_job = results_per_job(&db).await;
     assert_eq!(per_job.len(), ids.len());
     assert!(per_job.iter().all(|(_, n)| *n == 1), "exactly one result per job: {per_job:?}");
+    let left = std::fs::read_dir(dir.path().join("collide.db.checkpoints")).unwrap().count();
+    assert_eq!(left, 0, "every finished job's checkpoint is removed");
 }
 
 #[tokio::test]

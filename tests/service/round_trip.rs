@@ -70,11 +70,15 @@ async fn a_tiny_batch_runs_to_done_and_conserves_mass_and_momentum() {
 
     for (id, rec) in jobs.iter().zip(&records) {
         let j = job(&c, &server, id).await;
-        let result: Value = get_json(&c, &server.url(&format!("/v1/jobs/{id}/result"))).await;
         if j["status"] == "no_contact" {
-            assert_eq!(result["geometry"]["contact"], false);
+            let r = c.get(server.url(&format!("/v1/jobs/{id}/result"))).send().await.unwrap();
+            assert_eq!(r.status(), 409, "only a done job has a result");
+            let e: Value = r.json().await.unwrap();
+            assert_eq!(e["error"], "not_done");
+            assert!(e["detail"].as_str().unwrap().contains("is no_contact"), "{e}");
             continue;
         }
+        let result: Value = get_json(&c, &server.url(&format!("/v1/jobs/{id}/result"))).await;
         assert_eq!(j["status"], "done");
         assert_eq!(j["attempts"], 1);
         assert!(j["started_at"].is_string() && j["finished_at"].is_string() && j["error"].is_null());

@@ -133,6 +133,18 @@ pub fn record(i: usize) -> Value {
     })
 }
 
+/// Two planetesimals (3.4e19 kg, 30 % water, and 9.5e18 kg) touching head-on at 300 m/s, in
+/// SI, with a key the schema does not know (a warning, not an error): a record for the
+/// server's own runner, the coupling. The same pair as `tests/cli_encounter.rs`.
+pub fn tiny_collision() -> Value {
+    json!({"record_type": "collision", "units": {"length": "m", "time": "s", "mass": "kg"},
+        "note": "tiny",
+        "bodies": [
+            {"name": "a", "m": 3.4e19, "r": 150e3, "x": [0, 0, 0], "v": [0, 0, 0],
+             "water_mass_fraction": 0.3},
+            {"name": "b", "m": 9.5e18, "r": 100e3, "x": [249e3, 0, 0], "v": [-300, 0, 0]}]})
+}
+
 /// Two bodies flying apart: answered `no_contact` at submission.
 pub fn miss() -> Value {
     json!({

@@ -176,3 +176,53 @@ fn a_given_density_scales_the_materials() {
         );
     }
 }
+
+/// A run stopped part-way, saved, and resumed from the saved state (with its initial
+/// conditions built again) gives exactly the result of the run done in one go: the service
+/// resumes a requeued job this way, and the result must not depend on whether it was
+/// interrupted. Stopped mid-interval (between output times) and again right after an output
+/// time, so that both the step state and the output bookkeeping travel in the save.
+#[test]
+fn a_saved_and_resumed_run_equals_the_uninterrupted_one() {
+    use impact::coupling::{plan, Plan};
+    use impact::run::RunEvent;
+    use sph::RunEnd;
+    let spec = pair(0.95, 30.0).spec();
+    let options = options(300, 1.0);
+    let Plan::Sph(sph) = plan(&spec, &options).unwrap() else { panic!("the pair must need an SPH run") };
+    let whole =
+        serde_json::to_value(resolve(&spec, &options, |_| ControlFlow::Continue(())).unwrap()).unwrap();
+
+    let mut run = sph.start().unwrap();
+    let mut steps = 0;
+    let end = run
+        .advance(|e| {
+            steps += matches!(e, RunEvent::Step { .. }) as usize;
+            if steps == 40 {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        })
+        .unwrap();
+    assert_eq!(end, RunEnd::Stopped);
+    let saved = run.save();
+    drop(run);
+    let mut run = sph.resume(saved).unwrap();
+    let end = run.advance(|e| match e {
+        RunEvent::Output { .. } => ControlFlow::Break(()),
+        RunEvent::Step { .. } => ControlFlow::Continue(()),
+    });
+    assert_eq!(end.unwrap(), RunEnd::Stopped, "the run has an output time before its end");
+    let saved = run.save();
+    assert!(saved.next_output >= 1);
+    let mut run = sph.resume(saved).unwrap();
+    assert_eq!(run.advance(|_| ControlFlow::Continue(())).unwrap(), RunEnd::Reached);
+    let resumed = serde_json::to_value(run.finish().unwrap()).unwrap();
+    assert_eq!(resumed, whole);
+
+    let mut other = sph.start().unwrap().save();
+    other.checkpoint.particles.id[0] += 1_000_000;
+    let Err(e) = sph.resume(other) else { panic!("a state of other particles must be refused") };
+    assert!(e.to_string().contains("not a state of this run"), "{e}");
+}

@@ -16,7 +16,8 @@
 //! The HTTP service calls [`plan`] and then either has the answer or runs the
 //! [`SphPlan`]: [`SphPlan::build`] gives the initial conditions, its own loop (with progress
 //! and cancellation) runs them — or [`resolve`] does it all with an observer — and
-//! [`SphPlan::finish`] turns the final state into the [`EncounterResult`].
+//! [`SphPlan::finish`] turns the final state into the [`EncounterResult`]. [`SphPlan::start`]
+//! wraps that loop as an [`SphRun`], which can be saved between two steps and resumed.
 
 pub mod initial;
 pub mod post_collision;
@@ -134,6 +135,8 @@ pub enum CouplingError {
     Fragments(#[from] FragmentError),
     #[error("the run was stopped at t = {time:e} s")]
     Stopped { time: f64 },
+    #[error("resuming: {0}")]
+    Resume(String),
 }
 
 /// What to do with a record.
@@ -240,31 +243,127 @@ impl SphPlan {
     }
 }
 
+/// A started SPH run of a plan: it advances until its observer stops it or it reaches the end
+/// time, and may be saved between two steps and continued later with identical results (a
+/// service job requeued by a shutdown, or after a crash, resumes instead of starting over).
+pub struct SphRun<'p> {
+    plan: &'p SphPlan,
+    ic: InitialConditions,
+    sim: Simulation,
+    peak: PeakEnergy,
+    /// The next of the scenario's output times the run has not passed.
+    next_output: usize,
+}
+
+/// The state of an [`SphRun`] between two steps: with the plan's initial conditions it is
+/// everything the run needs to continue bit for bit (ARCHITECTURE.md, "Determinism").
+#[derive(Clone, Debug, PartialEq)]
+pub struct SavedRun {
+    pub checkpoint: sph::Checkpoint,
+    /// Each particle's peak specific energy so far, by particle id (J/kg).
+    pub peak_energy: Vec<f64>,
+    pub next_output: usize,
+}
+
+impl SphPlan {
+    /// Builds the initial conditions and starts the run at its start time (before contact).
+    pub fn start(&self) -> Result<SphRun<'_>, CouplingError> {
+        let ic = self.build()?;
+        let sim = Simulation::new(ic.particles.clone(), ic.materials.clone(), ic.config.clone(), ic.domain)?
+            .with_start_time(ic.start_time);
+        let peak = PeakEnergy::new(sim.particles());
+        Ok(SphRun { plan: self, ic, sim, peak, next_output: 0 })
+    }
+
+    /// Continues a run saved by [`SphRun::save`] from this same plan. The initial conditions
+    /// are built again (deterministically: the same bodies as the first start), since the
+    /// result books mass, water and origin against them. A state that does not belong to this
+    /// plan's bodies (another particle count or id set, or a time outside the run) is refused.
+    pub fn resume(&self, saved: SavedRun) -> Result<SphRun<'_>, CouplingError> {
+        let ic = self.build()?;
+        let c = &saved.checkpoint;
+        let mut ids = c.particles.id.clone();
+        ids.sort_unstable();
+        let mut expected = ic.particles.id.clone();
+        expected.sort_unstable();
+        if ids != expected
+            || !(ic.start_time..=ic.end_time).contains(&c.time)
+            || saved.next_output > ic.output_times.len()
+        {
+            return Err(CouplingError::Resume(format!(
+                "the saved state ({} particles at t = {:e} s) is not a state of this run ({} particles, t in [{:e}, {:e}] s)",
+                c.particles.len(),
+                c.time,
+                ic.particles.len(),
+                ic.start_time,
+                ic.end_time
+            )));
+        }
+        let sim = Simulation::from_checkpoint(saved.checkpoint)?;
+        Ok(SphRun {
+            plan: self,
+            ic,
+            sim,
+            peak: PeakEnergy::from_by_id(saved.peak_energy),
+            next_output: saved.next_output,
+        })
+    }
+}
+
+impl SphRun<'_> {
+    /// Advances until the end time ([`RunEnd::Reached`]) or until `observer` breaks
+    /// ([`RunEnd::Stopped`]; calling `advance` again continues exactly where it stopped).
+    pub fn advance(
+        &mut self,
+        mut observer: impl FnMut(RunEvent) -> ControlFlow<()>,
+    ) -> Result<RunEnd, CouplingError> {
+        let (peak, next_output) = (&mut self.peak, &mut self.next_output);
+        let end = drive(&mut self.sim, &self.ic.output_times, *next_output, self.ic.end_time, |event| {
+            match &event {
+                RunEvent::Step { sim, .. } => peak.update(sim.particles()),
+                RunEvent::Output { index, .. } => *next_output = index + 1,
+            }
+            observer(event)
+        })?;
+        Ok(end)
+    }
+
+    /// The simulated time now, the run's start (before contact) and its end (s).
+    pub fn times(&self) -> (f64, f64, f64) {
+        (self.sim.time(), self.ic.start_time, self.ic.end_time)
+    }
+
+    /// The state to continue from with [`SphPlan::resume`].
+    pub fn save(&self) -> SavedRun {
+        SavedRun {
+            checkpoint: self.sim.checkpoint(),
+            peak_energy: self.peak.by_id().to_vec(),
+            next_output: self.next_output,
+        }
+    }
+
+    /// The result from the state reached (normally after [`RunEnd::Reached`]).
+    pub fn finish(&self) -> Result<EncounterResult, CouplingError> {
+        self.plan.finish(&self.ic, self.sim.particles(), &self.peak, self.sim.time(), self.sim.steps())
+    }
+}
+
 /// Plans and answers `spec`, running the SPH simulation where one is needed; `observer` sees
 /// every step and output time and may stop the run (then [`CouplingError::Stopped`]).
 pub fn resolve(
     spec: &ImpactSpec,
     options: &CouplingOptions,
-    mut observer: impl FnMut(RunEvent) -> ControlFlow<()>,
+    observer: impl FnMut(RunEvent) -> ControlFlow<()>,
 ) -> Result<EncounterResult, CouplingError> {
     let plan = match plan(spec, options)? {
         Plan::Answered(result) => return Ok(*result),
         Plan::Sph(plan) => plan,
     };
-    let ic = plan.build()?;
-    let mut sim = Simulation::new(ic.particles.clone(), ic.materials.clone(), ic.config.clone(), ic.domain)?
-        .with_start_time(ic.start_time);
-    let mut peak = PeakEnergy::new(sim.particles());
-    let end = drive(&mut sim, &ic.output_times, 0, ic.end_time, |event| {
-        if let RunEvent::Step { sim, .. } = &event {
-            peak.update(sim.particles());
-        }
-        observer(event)
-    })?;
-    if end == RunEnd::Stopped {
-        return Err(CouplingError::Stopped { time: sim.time() });
+    let mut run = plan.start()?;
+    if run.advance(observer)? == RunEnd::Stopped {
+        return Err(CouplingError::Stopped { time: run.times().0 });
     }
-    plan.finish(&ic, sim.particles(), &peak, sim.time(), sim.steps())
+    run.finish()
 }
 
 /// The LS12 prediction for the physical geometry and the record's masses: radii as built,
