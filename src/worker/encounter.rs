@@ -220,8 +220,12 @@ impl JobRunner for EncounterRunner {
             }
         };
         let file = &job.checkpoint.path;
-        let resumed = checkpoints::load(file).and_then(|saved| match sph.resume(saved) {
+        // Asked before every relaxation step while the bodies are built, so that a cancel or a
+        // shutdown stops a job that has not reached its first step yet.
+        let stop = || progress(0.0).is_break();
+        let resumed = checkpoints::load(file).and_then(|saved| match sph.resume(saved, &stop) {
             Ok(run) => Some(run),
+            Err(CouplingError::Stopped { .. }) => None,
             Err(e) => {
                 tracing::warn!(file = %file.display(), error = %e, "the checkpoint does not fit the job: starting over");
                 None
@@ -232,7 +236,11 @@ impl JobRunner for EncounterRunner {
                 tracing::info!(time = run.times().0, "resuming from the checkpoint");
                 run
             }
-            None => sph.start().map_err(failed)?,
+            None => match sph.start(&stop) {
+                Ok(run) => run,
+                Err(CouplingError::Stopped { .. }) => return Err(JobFailure::Stopped),
+                Err(e) => return Err(failed(e)),
+            },
         };
         let (_, start, end) = run.times();
         loop {

@@ -221,20 +221,26 @@ pub struct Relaxed {
 /// Relaxes one body at rest (velocities zero, centred anywhere) under `config` (with its
 /// self-gravity) for `crossing_time` × `settings`: each step is followed by v ← v e^(−dt/τ).
 /// Fracture is off throughout (damage off, as PHYSICS.md says), and the result keeps no
-/// velocity: the body then starts the run at rest in its discrete equilibrium.
+/// velocity: the body then starts the run at rest in its discrete equilibrium. `stop` is
+/// asked before every step; when it answers true the relaxation ends with `Ok(None)` (a job
+/// cancelled while its bodies are being built stops within a step, as it does in the run).
 pub fn relax(
     particles: Particles,
     materials: &[Material],
     config: &RunConfig,
     crossing_time: f64,
     settings: Relaxation,
-) -> Result<Relaxed, SphError> {
+    stop: &dyn Fn() -> bool,
+) -> Result<Option<Relaxed>, SphError> {
     let materials: Vec<Material> =
         materials.iter().map(|m| Material { fracture: Fracture::None, ..m.clone() }).collect();
     let mut sim = Simulation::new(particles, materials, config.clone(), sph::Domain::open())?;
     let end = settings.duration * crossing_time;
     let tau = settings.damping_time * crossing_time;
     while sim.time() < end {
+        if stop() {
+            return Ok(None);
+        }
         let step = sim.step(end - sim.time())?;
         let decay = (-step.dt / tau).exp();
         for v in &mut sim.particles_mut().vel {
@@ -244,7 +250,7 @@ pub fn relax(
     let p = sim.particles();
     let mut order: Vec<usize> = (0..p.len()).collect();
     order.sort_unstable_by_key(|&a| p.id[a]);
-    Ok(Relaxed {
+    Ok(Some(Relaxed {
         pos: order.iter().map(|&a| p.pos[a]).collect(),
         density: order.iter().map(|&a| p.density[a]).collect(),
         energy: order.iter().map(|&a| p.energy[a]).collect(),
@@ -252,7 +258,7 @@ pub fn relax(
         stress: order.iter().map(|&a| p.stress[a]).collect(),
         steps: sim.steps(),
         final_max_speed: p.vel.iter().map(|v| v.norm()).fold(0.0, f64::max),
-    })
+    }))
 }
 
 /// The fastest longitudinal sound speed sqrt((K + 4μ/3)/ρ0) of `materials` (bulk speed for

@@ -277,6 +277,8 @@ pub enum ScenarioError {
     Material { origin: String, field: String, error: Box<MaterialLoadError> },
     #[error("{path}: {error}")]
     Io { path: String, error: std::io::Error },
+    #[error("{origin}: stopped while relaxing the bodies")]
+    Stopped { origin: String },
 }
 
 /// A body as built: where its particles are and what it holds.
@@ -349,7 +351,18 @@ impl Scenario {
 
     /// Validates the scenario and builds its initial conditions. `origin` prefixes errors.
     pub fn build(&self, origin: &str) -> Result<InitialConditions, ScenarioError> {
-        Builder { s: self, origin }.build()
+        self.build_until(origin, &|| false)
+    }
+
+    /// [`Scenario::build`], asking `stop` before every step of the bodies' relaxation (the
+    /// one long part of a build): when it answers true the build ends with
+    /// [`ScenarioError::Stopped`].
+    pub fn build_until(
+        &self,
+        origin: &str,
+        stop: &dyn Fn() -> bool,
+    ) -> Result<InitialConditions, ScenarioError> {
+        Builder { s: self, origin, stop }.build()
     }
 }
 
@@ -381,6 +394,7 @@ struct Variant {
 struct Builder<'a> {
     s: &'a Scenario,
     origin: &'a str,
+    stop: &'a dyn Fn() -> bool,
 }
 
 /// One body's particles before they join the run, in the body's frame.
@@ -940,9 +954,11 @@ impl Builder<'_> {
         })?;
         let radius = shape.semi_axes().into_iter().fold(0.0, f64::max);
         let relaxed =
-            relax(p, &run_materials, config, 2.0 * radius / speed, Relaxation::default()).map_err(|e| {
-                self.bad(format!("bodies[{i}]"), format!("the equilibrium relaxation failed: {e}"))
-            })?;
+            relax(p, &run_materials, config, 2.0 * radius / speed, Relaxation::default(), self.stop)
+                .map_err(|e| {
+                    self.bad(format!("bodies[{i}]"), format!("the equilibrium relaxation failed: {e}"))
+                })?
+                .ok_or_else(|| ScenarioError::Stopped { origin: self.origin.to_owned() })?;
         for (k, point) in body.points.iter_mut().enumerate() {
             point.0 = relaxed.pos[k];
         }

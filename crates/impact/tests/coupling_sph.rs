@@ -193,7 +193,7 @@ fn a_saved_and_resumed_run_equals_the_uninterrupted_one() {
     let whole =
         serde_json::to_value(resolve(&spec, &options, |_| ControlFlow::Continue(())).unwrap()).unwrap();
 
-    let mut run = sph.start().unwrap();
+    let mut run = sph.start(&|| false).unwrap();
     let mut steps = 0;
     let end = run
         .advance(|e| {
@@ -208,7 +208,7 @@ fn a_saved_and_resumed_run_equals_the_uninterrupted_one() {
     assert_eq!(end, RunEnd::Stopped);
     let saved = run.save();
     drop(run);
-    let mut run = sph.resume(saved).unwrap();
+    let mut run = sph.resume(saved, &|| false).unwrap();
     let end = run.advance(|e| match e {
         RunEvent::Output { .. } => ControlFlow::Break(()),
         RunEvent::Step { .. } => ControlFlow::Continue(()),
@@ -216,13 +216,34 @@ fn a_saved_and_resumed_run_equals_the_uninterrupted_one() {
     assert_eq!(end.unwrap(), RunEnd::Stopped, "the run has an output time before its end");
     let saved = run.save();
     assert!(saved.next_output >= 1);
-    let mut run = sph.resume(saved).unwrap();
+    let mut run = sph.resume(saved, &|| false).unwrap();
     assert_eq!(run.advance(|_| ControlFlow::Continue(())).unwrap(), RunEnd::Reached);
     let resumed = serde_json::to_value(run.finish().unwrap()).unwrap();
     assert_eq!(resumed, whole);
 
-    let mut other = sph.start().unwrap().save();
+    let mut other = sph.start(&|| false).unwrap().save();
     other.checkpoint.particles.id[0] += 1_000_000;
-    let Err(e) = sph.resume(other) else { panic!("a state of other particles must be refused") };
+    let Err(e) = sph.resume(other, &|| false) else { panic!("a state of other particles must be refused") };
     assert!(e.to_string().contains("not a state of this run"), "{e}");
+}
+
+/// A stop asked for while the bodies are still relaxing (before the run's first step) ends the
+/// build within one relaxation step: the stop is asked before each of them.
+#[test]
+fn a_stop_during_the_relaxation_ends_the_build_at_once() {
+    use impact::coupling::{plan, CouplingError, Plan};
+    use std::cell::Cell;
+    let spec = pair(0.95, 0.0).spec();
+    let Plan::Sph(sph) = plan(&spec, &options(300, 1.0)).unwrap() else {
+        panic!("the pair must need an SPH run")
+    };
+    let asked = Cell::new(0);
+    let stop = || {
+        asked.set(asked.get() + 1);
+        asked.get() >= 3
+    };
+    let Err(e) = sph.start(&stop) else { panic!("the build must stop") };
+    assert!(matches!(e, CouplingError::Stopped { time: None }), "{e}");
+    assert_eq!(asked.get(), 3, "asked once per relaxation step, and not again after it said stop");
+    assert_eq!(e.to_string(), "the run was stopped while its bodies were built");
 }

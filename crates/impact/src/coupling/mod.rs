@@ -133,8 +133,9 @@ pub enum CouplingError {
     Sph(#[from] SphError),
     #[error(transparent)]
     Fragments(#[from] FragmentError),
-    #[error("the run was stopped at t = {time:e} s")]
-    Stopped { time: f64 },
+    /// Stopped by the caller: at `time` (s), or while the bodies were built (None).
+    #[error("the run was stopped {}", .time.map_or("while its bodies were built".to_owned(), |t| format!("at t = {t:e} s")))]
+    Stopped { time: Option<f64> },
     #[error("resuming: {0}")]
     Resume(String),
 }
@@ -226,7 +227,16 @@ pub fn plan(spec: &ImpactSpec, options: &CouplingOptions) -> Result<Plan, Coupli
 impl SphPlan {
     /// The run's initial conditions (this relaxes the bodies: the first cost of a run).
     pub fn build(&self) -> Result<InitialConditions, CouplingError> {
-        Ok(self.scenario.build(&self.scenario.name)?)
+        self.build_until(&|| false)
+    }
+
+    /// [`SphPlan::build`], asking `stop` before every relaxation step: true ends it with
+    /// [`CouplingError::Stopped`].
+    pub fn build_until(&self, stop: &dyn Fn() -> bool) -> Result<InitialConditions, CouplingError> {
+        match self.scenario.build_until(&self.scenario.name, stop) {
+            Err(ScenarioError::Stopped { .. }) => Err(CouplingError::Stopped { time: None }),
+            built => Ok(built?),
+        }
     }
 
     /// The result from the run's end state `particles` (after `steps` steps at time `time`),
@@ -266,9 +276,10 @@ pub struct SavedRun {
 }
 
 impl SphPlan {
-    /// Builds the initial conditions and starts the run at its start time (before contact).
-    pub fn start(&self) -> Result<SphRun<'_>, CouplingError> {
-        let ic = self.build()?;
+    /// Builds the initial conditions and starts the run at its start time (before contact);
+    /// `stop` may end the build early (see [`SphPlan::build_until`]).
+    pub fn start(&self, stop: &dyn Fn() -> bool) -> Result<SphRun<'_>, CouplingError> {
+        let ic = self.build_until(stop)?;
         let sim = Simulation::new(ic.particles.clone(), ic.materials.clone(), ic.config.clone(), ic.domain)?
             .with_start_time(ic.start_time);
         let peak = PeakEnergy::new(sim.particles());
@@ -279,8 +290,8 @@ impl SphPlan {
     /// are built again (deterministically: the same bodies as the first start), since the
     /// result books mass, water and origin against them. A state that does not belong to this
     /// plan's bodies (another particle count or id set, or a time outside the run) is refused.
-    pub fn resume(&self, saved: SavedRun) -> Result<SphRun<'_>, CouplingError> {
-        let ic = self.build()?;
+    pub fn resume(&self, saved: SavedRun, stop: &dyn Fn() -> bool) -> Result<SphRun<'_>, CouplingError> {
+        let ic = self.build_until(stop)?;
         let c = &saved.checkpoint;
         let mut ids = c.particles.id.clone();
         ids.sort_unstable();
@@ -359,9 +370,9 @@ pub fn resolve(
         Plan::Answered(result) => return Ok(*result),
         Plan::Sph(plan) => plan,
     };
-    let mut run = plan.start()?;
+    let mut run = plan.start(&|| false)?;
     if run.advance(observer)? == RunEnd::Stopped {
-        return Err(CouplingError::Stopped { time: run.times().0 });
+        return Err(CouplingError::Stopped { time: Some(run.times().0) });
     }
     run.finish()
 }
