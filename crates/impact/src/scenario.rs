@@ -30,7 +30,7 @@
 //! position = [0.0, 0.0, 0.0]        # m (default 0)
 //! velocity = [0.0, 0.0, 0.0]        # m/s (default 0)
 //! energy = 0.0                      # J/kg (default 0)
-//! strengthless = false              # true: fluid rheology and no fracture (large bodies)
+//! strengthless = false              # true: fluid, no fracture, no tension (large bodies)
 //! density_scale = 1.0               # multiplies ρ0 of every material of the body (below)
 //! lattice_phase = [0.5, 0.5, 0.5]   # lattice nodes at (i + phase) Δx from the centre
 //! # layers = [{ material = "basalt", mass_fraction = 0.7 }, { material = "ice", mass_fraction = 0.3 }]
@@ -70,7 +70,12 @@
 //! the first two without gravity is an error. Bodies above a few km are usually
 //! also made `strengthless`: at those sizes gravity, not strength, holds them together
 //! (PHYSICS.md "Self-gravity"; LS12's gravity regime), and the fluid limit avoids resolving
-//! fracture in bodies whose flaw population the scenario cannot know.
+//! fracture in bodies whose flaw population the scenario cannot know. A strengthless body
+//! carries no tension either, as fully damaged rock does not (PHYSICS.md "Fracture"): its
+//! Tillotson materials get the tension floor P ≥ 0, which is PHYSICS.md's floor for materials
+//! that do not fracture (P ≥ −Y) with the yield stress of a fluid, zero. Without it the cold
+//! expanded branch (A μ, −0.27 GPa at 1% expansion for basalt, against ~10 MPa of
+//! self-gravity in a 150 km body) holds expanding material together as if it were intact.
 //!
 //! # Density scale
 //!
@@ -216,7 +221,7 @@ pub struct BodySpec {
     pub velocity: Option<[f64; 3]>,
     #[serde(default)]
     pub energy: f64,
-    /// Fluid rheology and no fracture for every material of the body (module docs).
+    /// Fluid rheology, no fracture and no tension for every material of the body (module docs).
     #[serde(default)]
     pub strengthless: bool,
     /// Multiplies the ρ0 of every material of the body (module docs, "Density scale").
@@ -709,6 +714,10 @@ impl Builder<'_> {
         if strengthless {
             material.rheology = Rheology::Fluid;
             material.fracture = Fracture::None;
+            // No tension: a fluid's yield stress, zero, is its tension floor (module docs).
+            if let Eos::Tillotson(t) = &mut material.eos {
+                t.tension_floor = Some(0.0);
+            }
         }
         match &mut material.eos {
             Eos::Tillotson(t) => t.rho0 *= density_scale,

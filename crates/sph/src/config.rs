@@ -117,7 +117,9 @@ pub struct RunConfig {
     /// Which von Mises return to apply.
     pub von_mises_return: VonMisesReturn,
     /// Rate-limit floors as fractions of the material's scales: density 0.01 ρ0, energy
-    /// 1e-3 u_iv, stress 1e-3 Y (PHYSICS.md).
+    /// 1e-3 u_iv, stress 1e-3 Y (PHYSICS.md). `density_floor` ρ0 is also the lowest density
+    /// a material with a ρ0 is integrated to (after every stage): continuity can otherwise
+    /// drive ρ through zero in freely expanding material without tension.
     pub density_floor: f64,
     pub energy_floor: f64,
     pub stress_floor: f64,

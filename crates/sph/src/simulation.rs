@@ -344,7 +344,8 @@ impl Simulation {
         Ok(RunEnd::Reached)
     }
 
-    /// Yield limit, periodic wrap and the finiteness check after a stage.
+    /// Yield limit, density floor, damage cap, periodic wrap and the finiteness check after a
+    /// stage.
     fn finish_stage(&mut self, time: f64) -> Result<(), SphError> {
         let mode = self.config.von_mises_return;
         for (mat, range) in self.materials.iter().zip(&self.ranges) {
@@ -360,6 +361,22 @@ impl Simulation {
                         *s = von_mises::limit(s, y, mode);
                     }
                 });
+        }
+        // Continuity in PHYSICS.md's form changes ρ_a at the rate of its neighbours' mass, so
+        // a particle whose ρ_a lags its neighbourhood (ice beside basalt) reaches ρ = 0 in
+        // finite time in a free expansion, where material without tension does not resist
+        // (`tests/free_expansion.rs`). The density is kept at or above `density_floor` ρ0,
+        // the scale PHYSICS.md's rate limit already resolves ρ to (ARCHITECTURE.md,
+        // "Deviations"). A non-finite density fails the comparison and is reported below.
+        for (mat, range) in self.materials.iter().zip(&self.ranges) {
+            if let Some(rho0) = mat.eos.reference_density() {
+                let floor = self.config.density_floor * rho0;
+                self.particles.density[range.clone()].par_iter_mut().for_each(|rho| {
+                    if *rho < floor {
+                        *rho = floor;
+                    }
+                });
+            }
         }
         let p = &mut self.particles;
         let flaws = &p.flaws;
