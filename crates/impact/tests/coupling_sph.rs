@@ -105,8 +105,8 @@ fn rebound_batch_merges_end_to_end() {
 /// (M_lr < M_t, LS12's boundary of erosion), part of the projectile leaves as a second
 /// body, and some of the mass is debris below the cut. (At this resolution the measured
 /// class is hit-and-run, which the classification puts before erosion when a runner keeps
-/// half of the projectile; head-on impacts at 3 and 6 v_esc merge completely at ≤ 1500
-/// particles — the fluid bodies are far too viscous there to throw out ejecta.)
+/// half of the projectile. Head-on impacts at 3 and 6 v_esc merged completely at ≤ 1500
+/// particles while strengthless bodies still had tension; ARCHITECTURE.md, "The coupling".)
 #[test]
 fn oblique_fast_impact_erodes_into_several_bodies_and_debris() {
     let p = pair(6.0, 45.0);
