@@ -56,6 +56,9 @@ pub fn write_snapshot(path: &Path, sim: &Simulation, pressure: &[f64]) -> std::i
     data_array(&mut xml, "body", "Int64", 1, &i64s(p.body.iter().map(|&b| b as i64)));
     data_array(&mut xml, "id", "Int64", 1, &i64s(p.id.iter().map(|&i| i as i64)));
     data_array(&mut xml, "active_flaws", "Int64", 1, &i64s(p.active_flaws.iter().map(|&a| a as i64)));
+    if !p.av_alpha.is_empty() {
+        data_array(&mut xml, "viscosity_alpha", "Float64", 1, &f64s(p.av_alpha.iter().copied()));
+    }
     xml.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
     std::fs::File::create(path)?.write_all(xml.as_bytes())
 }

@@ -123,15 +123,19 @@ fn oblique_fast_impact_erodes_into_several_bodies_and_debris() {
     assert_eq!(ls.regime, impact::statistics::OutcomeClass::Erosion);
     // The SPH frame maps back into the record's: the runner (the second body, mostly
     // projectile) moves on ahead of the target along the projectile's incoming direction, in
-    // the orbital plane (the impact plane is the SPH x–y plane, mirror-symmetric about it, so
-    // out-of-plane components are rounding and tree noise).
+    // the orbital plane. The impact plane is the SPH x–y plane and the set-up is mirror-
+    // symmetric about it, so out of the plane only the tree's force errors act; they are not
+    // mirror-symmetric, and the relative error's 99th percentile at θ = 0.5 is 2e-3
+    // (`sph/tests/gravity.rs`), which bounds the out-of-plane share of the runner's offset and
+    // velocity even where its particles' errors all point one way (measured with the
+    // viscosity switch: 1.5e-3 and 5.4e-4).
     let (r0, v0) = (spec.bodies[1].x - spec.bodies[0].x, spec.bodies[1].v - spec.bodies[0].v);
     let normal = r0.cross(&v0).normalize();
     let dx = Vector3::from(r.bodies[1].x_si) - Vector3::from(r.bodies[0].x_si);
     let dv = Vector3::from(r.bodies[1].v_si) - Vector3::from(r.bodies[0].v_si);
     assert!(dv.dot(&v0) > 0.5 * dv.norm() * v0.norm(), "runner velocity {dv:?} against incoming {v0:?}");
     assert!(dx.dot(&dv) > 0.0, "receding");
-    assert!(dx.dot(&normal).abs() < 1e-3 * dx.norm() && dv.dot(&normal).abs() < 1e-3 * dv.norm());
+    assert!(dx.dot(&normal).abs() < 2e-3 * dx.norm() && dv.dot(&normal).abs() < 2e-3 * dv.norm());
     // Every body's water is within its mass, and the spins are given.
     for b in &r.bodies {
         assert!((0.0..=1.0).contains(&b.water_mass_fraction));

@@ -78,36 +78,20 @@ fn head_on_at_escape_speed_merges() {
     assert!(s.water.plain.bins.relative_closure.abs() < 1e-14);
 }
 
-/// FINDING (not yet met): LS12 predict super-catastrophic disruption (M_lr/M_tot = 0.046);
-/// at 2000 particles per body the run gives M_lr/M_tot ≈ 0.50. Measured on one core.
+/// At three times LS12's threshold the bodies must disrupt: M_lr/M_tot < 0.5 (LS12 predict
+/// super-catastrophic disruption, 0.046; the coarse resolution is expected to leave more, as
+/// Q*_RD measured by SPH falls with resolution, Genda et al. 2015).
 ///
-/// Fixed so far: (1) tension: a `strengthless` body is now fluid, without fracture *and*
-/// without tension (P ≥ 0; before, Tillotson's cold branch, −0.27 GPa at 1% expansion for
-/// basalt, held the ejecta together: M_lr/M_tot = 0.994). (2) With P ≥ 0 alone the run ended
-/// at t ≈ 497 s with a non-finite velocity. The cause was not the hot ice the dt collapse
-/// pointed at: an ice particle next to basalt had its integrated density go through zero
-/// at t ≈ 494 s (continuity changes ρ_a at the rate of the neighbours' mass, so a deficit
-/// against a denser neighbourhood persists while the density falls, and material without
-/// tension does not resist), after which u < 0, P/ρ² and the velocity ran away. The solver
-/// now keeps ρ ≥ 0.01 ρ0 (ARCHITECTURE.md, "Deviations"; `sph/tests/free_expansion.rs`).
-/// The run completes: 1664 steps, about 5 minutes.
-///
-/// Left: at the scenario's end (1500 s) the debris is a homologously expanding cloud (v_r ∝ r,
-/// 90% of the mass within 450 km of its centre) still linked into one friends-of-friends
-/// fragment: M_lr/M_tot = 0.934, and 39% of the mass is already unbound particle by particle.
-/// Run on, it separates: M_lr/M_tot = 0.86 (2000 s), 0.71 (3000 s), 0.51 (4000 and 4500 s),
-/// 0.507 (5000 s), 0.495 (5500 s), 0.503 (6000 s, 6297 steps, 16 minutes), a plateau at the
-/// threshold. By 1500 s, 60% of the centre-of-mass kinetic energy has become heat (Tillotson's
-/// cold branch then keeps heat below u_iv from expanding the material). The impact is at
-/// Mach ~0.2, where little should be dissipated; artificial viscosity at ~8 particles per
-/// radius is the sink: the same run with α = 0.5, β = 1 (a diagnostic, not a fix) gives
-/// M_lr/M_tot = 0.30 at 4000 s and 0.28 at 5000 s. What would close the gap: higher
-/// resolution, or a viscosity switch that spares smooth compression (Balsara 1995; Morris &
-/// Monaghan 1997), which PHYSICS.md does not have; and an end time after the debris has
-/// separated (≥ 4000 s). Run with `cargo nextest run --release --run-ignored all -E
-/// 'test(disrupts)'`.
+/// What it took, each step measured on this scenario: (1) a `strengthless` body is fluid
+/// without tension (P ≥ 0; with Tillotson's cold-branch tension M_lr/M_tot was 0.994);
+/// (2) the density floor ρ ≥ 0.01 ρ0 (ARCHITECTURE.md, "Deviations"; an ice particle's
+/// density went through zero at t ≈ 494 s); (3) the Morris & Monaghan (1997) viscosity
+/// switch: the impact is at Mach ~0.2, where fixed α = 1 had turned 60% of the kinetic
+/// energy into heat by 1500 s and left a plateau M_lr/M_tot ≈ 0.50 from 4000 to 6000 s;
+/// with the switch it is 0.27 at 4000 s. (4) The end time, 4000 s: at 1500 s the expanding
+/// debris is still linked into one friends-of-friends fragment (0.93 with fixed α), by
+/// 4000 s it has separated. About 2 minutes on two cores.
 #[test]
-#[ignore = "finding: M_lr/M_tot ≈ 0.5 at this resolution; see the doc comment"]
 fn three_times_the_disruption_threshold_disrupts() {
     let s = run("gravity_disrupt_quick");
     report("gravity_disrupt_quick", &s);

@@ -35,6 +35,35 @@ impl Default for Xsph {
     }
 }
 
+/// A time-dependent artificial viscosity (Morris & Monaghan 1997, J. Comput. Phys. 136, 41):
+/// each particle carries its own α, which the flow raises where it is compressed and which
+/// decays towards `alpha_min` elsewhere,
+///
+/// dα_a/dt = −(α_a − α_min) ℓ c_sig,a / h_a + max(−∇·v_a, 0) (α_max − α_a),
+///
+/// with α_max = `RunConfig::av_alpha` and β_a = α_a β/α_max (PHYSICS.md's ratio β = 2α). The
+/// source term's factor (α_max − α_a), which bounds α, is Rosswog et al. (2000, A&A 360, 171);
+/// OpenSPH carries the same scheme ("MorrisMonaghan", decay ℓ = 0.1). Off by default: the
+/// seed's impacts are shocks, where α_max acts anyway. The gravity regime is different: bodies
+/// of hundreds of kilometres collide at a few v_esc, at Mach ~0.2 against their bulk sound
+/// speed, and a fixed α = 1 turns most of the impact energy into heat in compressions that
+/// are smooth (ARCHITECTURE.md, "Deviations").
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ViscositySwitch {
+    /// The floor α decays to away from compression; 0.1 (Morris & Monaghan's α*).
+    pub alpha_min: f64,
+    /// ℓ of the decay time τ = h/(ℓ c_sig): α relaxes over 1/ℓ smoothing lengths of sound
+    /// travel; 0.1, the low end of the 0.1–0.2 Morris & Monaghan recommend and OpenSPH's value.
+    pub decay: f64,
+}
+
+impl Default for ViscositySwitch {
+    fn default() -> Self {
+        Self { alpha_min: 0.1, decay: 0.1 }
+    }
+}
+
 /// How the gravitational field is summed.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -92,10 +121,12 @@ pub struct RunConfig {
     pub kernel: Kernel,
     /// Courant number C of every time-step criterion; 0.3 (PHYSICS.md).
     pub courant: f64,
-    /// Artificial viscosity α (Monaghan 1992); 1.
+    /// Artificial viscosity α (Monaghan 1992); 1. With a viscosity switch, the largest α.
     pub av_alpha: f64,
     /// Artificial viscosity β (Monaghan 1992); 2.
     pub av_beta: f64,
+    /// The time-dependent viscosity switch (off by default: α and β fixed, PHYSICS.md).
+    pub viscosity_switch: Option<ViscositySwitch>,
     /// Linear-consistency correction of the velocity gradient (Randles & Libersky 1996,
     /// Schäfer et al. 2007); on, so that rotations and linear fields are exact.
     pub velocity_gradient_correction: bool,
@@ -146,6 +177,7 @@ impl Default for RunConfig {
             courant: 0.3,
             av_alpha: 1.0,
             av_beta: 2.0,
+            viscosity_switch: None,
             velocity_gradient_correction: true,
             correction_max_condition: 100.0,
             min_neighbours: 5,

@@ -23,7 +23,7 @@ pub mod rates;
 pub mod rheology;
 pub mod simulation;
 
-pub use config::{ArtificialStress, RunConfig, SelfGravity, Summation, Xsph};
+pub use config::{ArtificialStress, RunConfig, SelfGravity, Summation, ViscositySwitch, Xsph};
 pub use diagnostics::Diagnostics;
 pub use domain::{Domain, Periodic};
 pub use eos::Eos;

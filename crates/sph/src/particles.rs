@@ -28,6 +28,10 @@ pub struct Particles {
     /// D^(1/3), the cube root of the scalar damage D ∈ [0, 1] (integrated in this form, as
     /// Benz & Asphaug 1995 do, so that growth is linear in time).
     pub damage_cbrt: Vec<f64>,
+    /// Each particle's artificial-viscosity α under the viscosity switch
+    /// ([`crate::config::ViscositySwitch`]); empty when the switch is off (α is then the
+    /// run's fixed value). A run with the switch fills it with α_max where it is empty.
+    pub av_alpha: Vec<f64>,
     /// Number of activated flaws (never decreases).
     pub active_flaws: Vec<u32>,
     /// Every particle's flaws, by id (so reordering leaves the table alone). Empty means no
@@ -93,6 +97,9 @@ impl Particles {
         apply(&mut self.stress, order);
         apply(&mut self.damage_cbrt, order);
         apply(&mut self.active_flaws, order);
+        if !self.av_alpha.is_empty() {
+            apply(&mut self.av_alpha, order);
+        }
         apply(&mut self.material, order);
         apply(&mut self.body, order);
         apply(&mut self.id, order);

@@ -8,7 +8,8 @@
 //! 2. one gather pass over neighbours (each particle sums over its own partners, in the
 //!    fixed order of the cell grid), accumulating continuity, the correction matrix M, the
 //!    velocity gradient, the work sum of the energy equation, momentum with artificial
-//!    viscosity, and XSPH; then per particle the corrected ∇v and the Hooke–Jaumann rate.
+//!    viscosity, and XSPH; then per particle the corrected ∇v, the Hooke–Jaumann rate and,
+//!    under the viscosity switch, dα/dt from ∇·v = tr ∇v.
 //!
 //! All pair terms use ∇_a W_ab = ∇W(x_a − x_b, h_ab), exactly antisymmetric.
 //!
@@ -16,7 +17,7 @@
 //! ([`crate::gravity`]) to dv/dt, after the pair sum, and keeps the potential.
 
 use crate::artificial_stress;
-use crate::artificial_viscosity::pi_ab;
+use crate::artificial_viscosity::{alpha_rate, coefficients, pi_ab};
 use crate::config::RunConfig;
 use crate::domain::Domain;
 use crate::fracture::{
@@ -49,6 +50,8 @@ pub struct ParticleRate {
     pub dstress: Matrix3<f64>,
     /// d(D^(1/3))/dt (zero for particles with too few neighbours, or at their cap).
     pub ddamage_cbrt: f64,
+    /// dα/dt of the viscosity switch (zero when it is off).
+    pub dav_alpha: f64,
     /// Activated flaws at this state (never fewer than the stored count).
     pub active_flaws: u32,
     /// The velocity gradient (∇v)^{αβ} = ∂v^α/∂x^β, corrected where the correction applies.
@@ -95,6 +98,9 @@ struct Partner {
     h: f64,
     signal_speed: f64,
     sigma_over_rho2: Matrix3<f64>,
+    /// Artificial-viscosity α and β (fixed, or the particle's own under the switch).
+    av_alpha: f64,
+    av_beta: f64,
 }
 
 /// Per-particle quantities of pass 1.
@@ -218,22 +224,26 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
     let one = pass_one(p, ctx);
     let cfg = ctx.config;
     let kernel = cfg.kernel;
-    let (alpha, beta) = (cfg.av_alpha, cfg.av_beta);
     let art = cfg.artificial_stress.map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
     let xsph_eps = cfg.xsph.map(|x| x.epsilon);
     let domain = ctx.domain;
     let open = domain.periodic.iter().all(Option::is_none);
     let partners: Vec<Partner> = (0..p.len())
         .into_par_iter()
-        .map(|b| Partner {
-            pos: p.pos[b],
-            vel: p.vel[b],
-            mass: p.mass[b],
-            volume: p.mass[b] / p.density[b],
-            density: p.density[b],
-            h: p.h[b],
-            signal_speed: one.local[b].signal_speed,
-            sigma_over_rho2: one.local[b].sigma_over_rho2,
+        .map(|b| {
+            let (av_alpha, av_beta) = coefficients(&p.av_alpha, cfg, b);
+            Partner {
+                pos: p.pos[b],
+                vel: p.vel[b],
+                mass: p.mass[b],
+                volume: p.mass[b] / p.density[b],
+                density: p.density[b],
+                h: p.h[b],
+                signal_speed: one.local[b].signal_speed,
+                sigma_over_rho2: one.local[b].sigma_over_rho2,
+                av_alpha,
+                av_beta,
+            }
         })
         .collect();
     let mut particle = (0..p.len())
@@ -283,6 +293,8 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
                 let v_dot_x = v_ab.dot(&x_ab);
                 if v_dot_x < 0.0 {
                     let rho_mean = 0.5 * (rho_a + nb.density);
+                    let alpha = 0.5 * (me.av_alpha + nb.av_alpha);
+                    let beta = 0.5 * (me.av_beta + nb.av_beta);
                     let (pi, av_mu) =
                         pi_ab(v_dot_x, r, h_ab, 0.5 * (ca + nb.signal_speed), rho_mean, alpha, beta);
                     max_av_mu = max_av_mu.max(av_mu.abs());
@@ -315,6 +327,10 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
                 if count as usize >= cfg.min_neighbours { one.local[a].damage_rate } else { 0.0 };
             let dstress = if mu > 0.0 { stress_rate(&grad_v, &p.stress[a], mu) } else { Matrix3::zeros() };
             let denergy = du_stress + du_av;
+            let dav_alpha = match cfg.viscosity_switch {
+                Some(switch) => alpha_rate(me.av_alpha, grad_v.trace(), ca, ha, &switch, cfg.av_alpha),
+                None => 0.0,
+            };
             let dh = if cfg.variable_h { -p.h[a] * ddensity / (3.0 * rho_a) } else { 0.0 };
             let dpos = match xsph_eps {
                 Some(eps) => va + xsph * eps,
@@ -328,6 +344,7 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
                 dh,
                 dstress,
                 ddamage_cbrt,
+                dav_alpha,
                 active_flaws: one.local[a].active_flaws,
                 grad_v,
                 neighbours: count,

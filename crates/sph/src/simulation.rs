@@ -1,5 +1,6 @@
 //! The simulation: particles, materials, configuration, and the time integrator.
 
+use crate::artificial_viscosity::coefficients;
 use crate::config::RunConfig;
 use crate::diagnostics::Diagnostics;
 use crate::domain::Domain;
@@ -117,6 +118,16 @@ impl Simulation {
         let mut particles = particles;
         if particles.flaws.is_empty() {
             particles.flaws = FlawTable::without_flaws(particles.len());
+        }
+        // Under the switch every particle starts fully viscous (α_max) unless the set brings
+        // its own α: the decay term brings smooth regions to α_min within a few h/c_sig.
+        // Without it the field stays empty.
+        match config.viscosity_switch {
+            Some(_) if particles.av_alpha.is_empty() => {
+                particles.av_alpha = vec![config.av_alpha; particles.len()]
+            }
+            Some(_) => {}
+            None => particles.av_alpha.clear(),
         }
         validate(&particles, &materials, &config, &domain)?;
         let mut sim = Self {
@@ -378,6 +389,10 @@ impl Simulation {
                 });
             }
         }
+        if let Some(switch) = self.config.viscosity_switch {
+            let (lo, hi) = (switch.alpha_min, self.config.av_alpha);
+            self.particles.av_alpha.par_iter_mut().for_each(|alpha| *alpha = alpha.clamp(lo, hi));
+        }
         let p = &mut self.particles;
         let flaws = &p.flaws;
         p.damage_cbrt.par_iter_mut().zip(&p.active_flaws).zip(&p.id).for_each(|((d, &act), &id)| {
@@ -411,7 +426,8 @@ impl Simulation {
                     let r = &rates.particle[a];
                     let h = p.h[a];
                     let cs = r.signal_speed;
-                    let courant = c * h / (cs + 1.2 * (cfg.av_alpha * cs + cfg.av_beta * r.max_av_mu));
+                    let (alpha, beta) = coefficients(&p.av_alpha, cfg, a);
+                    let courant = c * h / (cs + 1.2 * (alpha * cs + beta * r.max_av_mu));
                     let mut best = (courant, a, StepLimit::Courant);
                     let mut consider = |dt: f64, limit: StepLimit| {
                         if dt < best.0 {
@@ -517,6 +533,7 @@ fn advance(p: &mut Particles, y0: &Particles, r0: &Rates, r1: Option<&Rates>, dt
             m.dh += y.dh;
             m.dstress += y.dstress;
             m.ddamage_cbrt += y.ddamage_cbrt;
+            m.dav_alpha += y.dav_alpha;
             m.active_flaws = y.active_flaws.max(x.active_flaws);
             (m, 0.5 * dt)
         }
@@ -541,6 +558,12 @@ fn advance(p: &mut Particles, y0: &Particles, r0: &Rates, r1: Option<&Rates>, dt
             *h = y0.h[a] + r.dh * f;
             *s = y0.stress[a] + r.dstress * f;
         });
+    if !p.av_alpha.is_empty() {
+        p.av_alpha.par_iter_mut().enumerate().for_each(|(a, alpha)| {
+            let (r, f) = rate(a);
+            *alpha = y0.av_alpha[a] + r.dav_alpha * f;
+        });
+    }
 }
 
 /// The first particle (lowest index) with a non-finite evolved field, as an error.
@@ -552,11 +575,12 @@ fn check_finite(p: &Particles, time: f64) -> Result<(), SphError> {
             && p.energy[a].is_finite()
             && p.h[a].is_finite()
             && p.stress[a].iter().all(|x| x.is_finite())
-            && p.damage_cbrt[a].is_finite())
+            && p.damage_cbrt[a].is_finite()
+            && p.av_alpha.get(a).is_none_or(|x| x.is_finite()))
     });
     let Some(a) = bad else { return Ok(()) };
     let first_bad = |v: &[f64]| v.iter().copied().find(|x| !x.is_finite());
-    let fields: [(&'static str, Option<f64>); 7] = [
+    let fields: [(&'static str, Option<f64>); 8] = [
         ("position", first_bad(p.pos[a].as_slice())),
         ("velocity", first_bad(p.vel[a].as_slice())),
         ("density", first_bad(&[p.density[a]])),
@@ -564,6 +588,7 @@ fn check_finite(p: &Particles, time: f64) -> Result<(), SphError> {
         ("smoothing length", first_bad(&[p.h[a]])),
         ("stress", first_bad(p.stress[a].as_slice())),
         ("damage", first_bad(&[p.damage_cbrt[a]])),
+        ("viscosity alpha", p.av_alpha.get(a).copied().filter(|x| !x.is_finite())),
     ];
     let (field, value) =
         fields.into_iter().find_map(|(f, v)| v.map(|v| (f, v))).unwrap_or(("state", f64::NAN));
@@ -632,6 +657,36 @@ fn validate(
     }
     if !(config.courant > 0.0 && config.courant <= 1.0) {
         return Err(SphError::InvalidSetup(format!("courant must be in (0, 1], got {}", config.courant)));
+    }
+    if let Some(switch) = &config.viscosity_switch {
+        if !(config.av_alpha > 0.0 && config.av_alpha.is_finite()) {
+            return Err(SphError::InvalidSetup(format!(
+                "viscosity_switch needs av_alpha (its α_max) positive and finite, got {}",
+                config.av_alpha
+            )));
+        }
+        if !(switch.alpha_min >= 0.0 && switch.alpha_min <= config.av_alpha) {
+            return Err(SphError::InvalidSetup(format!(
+                "viscosity_switch.alpha_min must lie in [0, av_alpha = {}], got {}",
+                config.av_alpha, switch.alpha_min
+            )));
+        }
+        if !(switch.decay > 0.0 && switch.decay.is_finite()) {
+            return Err(SphError::InvalidSetup(format!(
+                "viscosity_switch.decay must be positive and finite, got {}",
+                switch.decay
+            )));
+        }
+        if p.av_alpha.len() != n {
+            return Err(SphError::InvalidSetup(format!(
+                "viscosity_switch is on, but {} of {n} particles carry an α",
+                p.av_alpha.len()
+            )));
+        }
+    } else if !p.av_alpha.is_empty() {
+        return Err(SphError::InvalidSetup(
+            "particles carry viscosity α, but viscosity_switch is off".into(),
+        ));
     }
     if let Some(g) = &config.self_gravity {
         if !(g.opening_angle >= 0.0 && g.opening_angle.is_finite()) {

@@ -27,7 +27,7 @@ use sph::domain::{Domain, Periodic};
 use sph::eos::IdealGas;
 use sph::lattice::{cubic_points, push_uniform, Uniform};
 use sph::neighbours::neighbour_list;
-use sph::{Eos, Kernel, Material, Particles, Rheology, RunConfig, Simulation};
+use sph::{Eos, Kernel, Material, Particles, Rheology, RunConfig, Simulation, ViscositySwitch};
 use std::ops::ControlFlow;
 use std::sync::OnceLock;
 use std::time::Instant;
@@ -355,6 +355,10 @@ struct Figures {
     /// The mean h on the post-shock plateau: the yardstick of the shock position.
     h_post_shock: f64,
     l1: f64,
+    /// Under the viscosity switch: the largest α within 2h of the shock, and the largest
+    /// deviation of α from its exact decay from α_max in the undisturbed gas ahead of it.
+    alpha_at_shock: Option<f64>,
+    alpha_decay_error: Option<f64>,
 }
 
 /// Mean of `f` over the particles whose x lies in `window`.
@@ -450,12 +454,12 @@ fn smooth_initial_density(p: &mut Particles, domain: &Domain, kernel: Kernel, et
 
 /// Sets up the tube with `n_left` particles across x ∈ [0, 0.5), runs it to t = 0.2 and
 /// measures it.
-fn run(n_left: usize) -> Figures {
+fn run(n_left: usize, viscosity_switch: Option<ViscositySwitch>) -> Figures {
     let dx_left = DIAPHRAGM / n_left as f64;
     // Equal masses: ρ_L Δx_L³ = ρ_R Δx_R³, so Δx_R = 2 Δx_L for ρ_L/ρ_R = 8.
     let dx_right = 2.0 * dx_left;
     let kernel = Kernel::CubicSpline;
-    let config = RunConfig { kernel, variable_h: true, ..RunConfig::default() };
+    let config = RunConfig { kernel, variable_h: true, viscosity_switch, ..RunConfig::default() };
     // The cross-section is a whole number of both spacings. The periodic neighbour grid
     // needs each periodic length ≥ 2 × the largest candidate reach 2 h_max (1 + skin),
     // with h_max = 1.2 Δx_R = 2.4 Δx_L (the right state; the left gas's h stays below
@@ -532,6 +536,28 @@ fn run(n_left: usize) -> Figures {
         shock: shock_position(p, dx_right, rho_exact_right),
         h_post_shock: mean_over(p, PLATEAU_RIGHT, |a| p.h[a]),
         l1,
+        alpha_at_shock: viscosity_switch.map(|_| {
+            let h = mean_over(p, PLATEAU_RIGHT, |a| p.h[a]);
+            (0..p.len())
+                .filter(|&a| (p.pos[a].x - SHOCK_POSITION).abs() < 2.0 * h)
+                .map(|a| p.av_alpha[a])
+                .fold(0.0, f64::max)
+        }),
+        alpha_decay_error: viscosity_switch.map(|switch| {
+            // Ahead of the shock's 2h ramp (0.85 + 0.04) and short of the mirror shock's
+            // precursor (its ramp reaches 1.09, where the gas moves at 1e-3), the gas is still
+            // Sod's right state at rest: c and h constant, no compression.
+            let c = RIGHT.sound_speed();
+            (0..p.len())
+                .filter(|&a| p.pos[a].x > 0.95 && p.pos[a].x < 1.05)
+                .map(|a| {
+                    let tau = p.h[a] / (switch.decay * c);
+                    let exact =
+                        switch.alpha_min + (config_alpha_max() - switch.alpha_min) * (-T_END / tau).exp();
+                    (p.av_alpha[a] - exact).abs()
+                })
+                .fold(0.0, f64::max)
+        }),
     }
 }
 
@@ -576,11 +602,16 @@ fn check(f: &Figures) {
     );
 }
 
+/// α_max of the switch: the run's α (PHYSICS.md's 1).
+fn config_alpha_max() -> f64 {
+    RunConfig::default().av_alpha
+}
+
 /// The coarse run, shared by both tests when they run in one process.
 fn coarse() -> &'static Figures {
     static COARSE: OnceLock<Figures> = OnceLock::new();
     COARSE.get_or_init(|| {
-        let f = run(50);
+        let f = run(50, None);
         report(&f);
         f
     })
@@ -594,7 +625,7 @@ fn sod_shock_tube_coarse_matches_the_exact_solution() {
 #[test]
 #[ignore = "slow: the fine run took 8.5 min on two shared cores (the coarse one 2 min)"]
 fn sod_shock_tube_fine_matches_and_converges() {
-    let fine = run(100);
+    let fine = run(100, None);
     report(&fine);
     let coarse = coarse();
     let ratio = coarse.l1 / fine.l1;
@@ -606,4 +637,25 @@ fn sod_shock_tube_fine_matches_and_converges() {
         coarse.l1,
         fine.l1
     );
+}
+
+/// The same coarse tube under the Morris & Monaghan (1997) switch, which the gravity-regime
+/// scenarios use: the switch must still capture the shock, so the plateaus and the shock
+/// position meet the same tolerances as with fixed α = 1, β = 2. At the shock α must have
+/// risen to most of α_max (its source, −∇·v ~ Δu/(2h) = 0.93/(2·0.024) ≈ 20 /s against a
+/// decay rate ℓ c/h ≈ 4 /s, holds α ≥ 20/(20 + 4) α_max there; 0.5 α_max leaves room for
+/// the smeared front), and ahead of the shock, where the gas is at rest, α must follow its
+/// exact decay from α_max to rounding and Heun's error (1e-4 of α_max − α_min).
+#[test]
+fn sod_shock_tube_coarse_with_the_viscosity_switch_matches() {
+    let switch = ViscositySwitch::default();
+    let f = run(50, Some(switch));
+    report(&f);
+    let (at_shock, decay_error) = (f.alpha_at_shock.unwrap(), f.alpha_decay_error.unwrap());
+    eprintln!(
+        "  switch: max α within 2h of the shock {at_shock:.3}; α decay ahead of it off by {decay_error:.2e}"
+    );
+    check(&f);
+    assert!(at_shock > 0.5 * config_alpha_max(), "α at the shock only {at_shock}");
+    assert!(decay_error < 1e-4 * (config_alpha_max() - switch.alpha_min), "α decay off by {decay_error}");
 }

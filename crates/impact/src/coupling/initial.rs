@@ -46,6 +46,11 @@
 //!   strength and gravity terms cross at a few hundred metres), and a fracture model would
 //!   need a flaw population the record cannot give. Smaller bodies keep their materials'
 //!   strength and their default Weibull flaws.
+//! - The Morris & Monaghan (1997) viscosity switch when every body is strengthless: such
+//!   collisions are at a few v_esc, subsonic against the bodies' sound speed, where a fixed
+//!   α = 1 turns most of the impact energy into heat (ARCHITECTURE.md, "Deviations"; the
+//!   `gravity_*_quick` scenarios use it for the same reason). Collisions with a body in the
+//!   strength regime keep PHYSICS.md's fixed α = 1, β = 2, as the seed's impacts do.
 //! - The end time is `end_time_factor` (default [`DEFAULT_END_TIME_FACTOR`] = 5) collision
 //!   times τ = (R_t + R_p)/v_imp after first contact, at physical size. The aggregate
 //!   analysis is by energy, not by separation: an escaping fragment is unbound as soon as it
@@ -83,7 +88,7 @@ use crate::scenario::{
     SELF_GRAVITY_SIZE,
 };
 use crate::statistics::STRENGTH_REGIME_RADIUS;
-use sph::{RunConfig, SelfGravity};
+use sph::{RunConfig, SelfGravity, ViscositySwitch};
 
 /// The default total particle count.
 pub const DEFAULT_PARTICLES: usize = 20_000;
@@ -265,6 +270,9 @@ pub fn scenario(
     let end_time = options.end_time_factor * collision_time;
     let self_gravity = plans.iter().any(|p| p.radius_si > SELF_GRAVITY_SIZE);
     let mut run = RunConfig::default();
+    if plans.iter().all(|p| p.strengthless) {
+        run.viscosity_switch = Some(ViscositySwitch::default());
+    }
     if self_gravity {
         run.self_gravity = Some(SelfGravity { gravitational_constant: spec.g_si, ..SelfGravity::default() });
     }
@@ -363,7 +371,8 @@ mod tests {
     /// The scenario survives TOML (so `collide run --resume` can rebuild it), and its
     /// bodies are what the module docs say: natural radii from the materials (the record's
     /// `r` is not a physical radius), basalt under ice by the water fraction, strengthless
-    /// above 1 km, gravity on with the record's G.
+    /// above 1 km, gravity on with the record's G, and (both bodies strengthless) the
+    /// viscosity switch on.
     #[test]
     fn the_scenario_round_trips_through_toml() {
         let p = sph_plan();
@@ -378,6 +387,7 @@ mod tests {
         assert_eq!(a.layers.iter().map(|l| l.material.as_str()).collect::<Vec<_>>(), ["basalt", "ice"]);
         assert_eq!(p.plans[1].layers.len(), 1);
         assert!(a.strengthless && p.plans[1].strengthless);
+        assert_eq!(p.scenario.run.viscosity_switch, Some(ViscositySwitch::default()));
         assert!(p.settings.self_gravity);
         assert_eq!(
             p.scenario.run.self_gravity.unwrap().gravitational_constant,
