@@ -2,7 +2,12 @@
 //! PHYSICS.md — a and b (a ≠ b) interact when r_ab < 2 h_ab, h_ab = (h_a + h_b)/2.
 //!
 //! Cells have an edge of at least 2 h_max, so every partner lies in the 27 cells around a
-//! particle. Cells are identified by integer coordinates and particles sorted by
+//! particle. A few particles with a much larger h (the one-particle bullet of the seed's
+//! code tests has h = its radius, 3× the target's h at T1's resolution) would make every
+//! cell 3× wider and every particle test 27× more candidates; they are set aside as "wide"
+//! particles instead: the cells are sized by the others' h, a wide particle scans as many
+//! cells as its own reach needs, and every particle checks the wide ones outside the cells
+//! it scanned. Cells are identified by integer coordinates and particles sorted by
 //! (k, j, i), so the three cells of a row along x are one contiguous run of the sorted
 //! order: a particle's candidates are nine runs, each found by two binary searches. No hash
 //! map and no dense grid, so bodies flying far apart cost nothing extra. Candidates are
@@ -48,7 +53,17 @@ pub struct CellGrid {
     open: bool,
     /// Pairs are found out to 2 h_ab · reach.
     reach: f64,
+    /// The largest h of the particles that size the cells (all but the wide ones).
+    h_cells: f64,
+    /// The wide particles (h > h_cells), ascending; empty when there are none.
+    wide: Vec<u32>,
 }
+
+/// A particle is wide when its h exceeds this multiple of the median h ...
+const WIDE_OVER_MEDIAN: f64 = 2.0;
+/// ... and wide particles are set aside only while there are at most this many (each
+/// particle checks them all).
+const MAX_WIDE: usize = 64;
 
 #[inline]
 fn key(c: &CellCoord) -> (i64, i64, i64) {
@@ -75,7 +90,8 @@ impl CellGrid {
             }
             h_max = h_max.max(hi);
         }
-        let support = 2.0 * h_max * reach;
+        let (h_cells, wide) = wide_particles(h, h_max);
+        let support = 2.0 * h_cells * reach;
         let mut origin = Vector3::repeat(f64::INFINITY);
         for x in pos {
             origin = origin.inf(x);
@@ -85,8 +101,10 @@ impl CellGrid {
         for k in 0..3 {
             if let Some(p) = domain.periodic[k] {
                 let l = p.length();
-                if l < 2.0 * support {
-                    return Err(NeighbourError::PeriodicBoxTooSmall { axis: k, length: l, support });
+                // Minimum image needs the box to hold twice the widest pair's support.
+                let widest = 2.0 * h_max * reach;
+                if l < 2.0 * widest {
+                    return Err(NeighbourError::PeriodicBoxTooSmall { axis: k, length: l, support: widest });
                 }
                 let n = ((l / support).floor() as i64).max(1);
                 cell_size[k] = l / n as f64;
@@ -136,6 +154,8 @@ impl CellGrid {
             rank,
             open,
             reach,
+            h_cells,
+            wide,
         })
     }
 
@@ -173,72 +193,113 @@ impl CellGrid {
         self.sorted[self.rank[a] as usize]
     }
 
+    /// The cell coordinates along `axis` that a particle in cell `c` scans, into `out`: ±k
+    /// around its own cell (k = 1 unless it is wide), or every cell once on a periodic axis
+    /// that has no more than 2k + 1.
+    #[inline]
+    fn axis_cells(&self, c: &CellCoord, k: i64, axis: usize, out: &mut Vec<i64>) {
+        out.clear();
+        match self.periodic_cells[axis] {
+            Some(n) if n <= 2 * k + 1 => out.extend(0..n),
+            Some(n) => out.extend((-k..=k).map(|d| (c[axis] + d).rem_euclid(n))),
+            None => out.extend((-k..=k).map(|d| c[axis] + d)),
+        }
+    }
+
+    /// How many cells either side a particle of smoothing length `ha` scans along `axis`: 1, or for a wide
+    /// particle enough to cover its reach (h_a + h_cells) · reach to any non-wide partner.
+    #[inline]
+    fn half_width(&self, ha: f64, axis: usize) -> i64 {
+        if ha <= self.h_cells {
+            1
+        } else {
+            ((ha + self.h_cells) * self.reach / self.cell_size[axis]).ceil().max(1.0) as i64
+        }
+    }
+
+    /// Whether cell `cb` lies in the block of ±k[axis] cells around `c` that a scan covers.
+    #[inline]
+    fn in_block(&self, c: &CellCoord, k: &[i64; 3], cb: &CellCoord) -> bool {
+        (0..3).all(|axis| match self.periodic_cells[axis] {
+            Some(n) if n <= 2 * k[axis] + 1 => true,
+            Some(n) => {
+                let d = (cb[axis] - c[axis]).rem_euclid(n);
+                d <= k[axis] || d >= n - k[axis]
+            }
+            None => (cb[axis] - c[axis]).abs() <= k[axis],
+        })
+    }
+
     /// Calls `f(b, x_ab, r_ab, h_ab)` for every b ≠ a with r_ab < 2 h_ab · reach, in a fixed
-    /// order, on the positions and smoothing lengths the grid was built with.
+    /// order, on the positions and smoothing lengths the grid was built with: the block of
+    /// cells around a (by cell, then particle index), then the wide particles outside it.
     #[inline]
     pub fn for_each_neighbour(&self, a: usize, mut f: impl FnMut(usize, Vector3<f64>, f64, f64)) {
         let c = self.coord_of[a];
         let [x, y, z, ha] = self.sorted_entry(a);
         let xa = Vector3::new(x, y, z);
-        let mut visit = |range: std::ops::Range<usize>| {
-            let start = range.start;
-            for (s, q) in self.sorted[range].iter().enumerate() {
-                let xb = Vector3::new(q[0], q[1], q[2]);
-                let x_ab = if self.open { xa - xb } else { self.domain.separation(&xa, &xb) };
-                let r2 = x_ab.norm_squared();
-                let h_ab = 0.5 * (ha + q[3]);
-                let support = 2.0 * h_ab * self.reach;
-                if r2 < support * support {
-                    let b = self.order[start + s] as usize;
-                    if b != a {
-                        f(b, x_ab, r2.sqrt(), h_ab);
-                    }
-                }
+        let mut test = |b: usize, q: &[f64; 4]| {
+            let xb = Vector3::new(q[0], q[1], q[2]);
+            let x_ab = if self.open { xa - xb } else { self.domain.separation(&xa, &xb) };
+            let r2 = x_ab.norm_squared();
+            let h_ab = 0.5 * (ha + q[3]);
+            let support = 2.0 * h_ab * self.reach;
+            if r2 < support * support && b != a {
+                f(b, x_ab, r2.sqrt(), h_ab);
             }
         };
-        let axis_cells = |k: usize, offsets: &mut [i64; 3]| -> usize {
-            match self.periodic_cells[k] {
-                Some(n) if n < 3 => {
-                    for (i, o) in offsets.iter_mut().enumerate().take(n as usize) {
-                        *o = i as i64;
-                    }
-                    n as usize
-                }
-                Some(n) => {
-                    for (i, o) in offsets.iter_mut().enumerate() {
-                        *o = (c[k] + i as i64 - 1).rem_euclid(n);
-                    }
-                    3
-                }
-                None => {
-                    for (i, o) in offsets.iter_mut().enumerate() {
-                        *o = c[k] + i as i64 - 1;
-                    }
-                    3
-                }
-            }
-        };
-        let mut zs = [0i64; 3];
-        let mut ys = [0i64; 3];
-        let mut xs = [0i64; 3];
-        let nz = axis_cells(2, &mut zs);
-        let ny = axis_cells(1, &mut ys);
-        let nx = axis_cells(0, &mut xs);
+        let k = [self.half_width(ha, 0), self.half_width(ha, 1), self.half_width(ha, 2)];
+        let (mut zs, mut ys, mut xs) = (Vec::with_capacity(3), Vec::with_capacity(3), Vec::with_capacity(3));
+        self.axis_cells(&c, k[2], 2, &mut zs);
+        self.axis_cells(&c, k[1], 1, &mut ys);
         let x_contiguous = self.periodic_cells[0].is_none();
-        for &z in &zs[..nz] {
-            for &y in &ys[..ny] {
+        if !x_contiguous {
+            self.axis_cells(&c, k[0], 0, &mut xs);
+            xs.sort_unstable();
+        }
+        for &z in &zs {
+            for &y in &ys {
+                let mut visit = |range: std::ops::Range<usize>| {
+                    let start = range.start;
+                    for (s, q) in self.sorted[range].iter().enumerate() {
+                        test(self.order[start + s] as usize, q);
+                    }
+                };
                 if x_contiguous {
-                    visit(self.run((z, y, c[0] - 1), (z, y, c[0] + 1)));
+                    visit(self.run((z, y, c[0] - k[0]), (z, y, c[0] + k[0])));
                 } else {
-                    let mut row = xs;
-                    row[..nx].sort_unstable();
-                    for &x in &row[..nx] {
+                    for &x in &xs {
                         visit(self.run((z, y, x), (z, y, x)));
                     }
                 }
             }
         }
+        for &b in &self.wide {
+            let b = b as usize;
+            if !self.in_block(&c, &k, &self.coord_of[b]) {
+                test(b, &self.sorted_entry(b));
+            }
+        }
     }
+}
+
+/// The h that sizes the cells and the wide particles (module docs): those with h above
+/// [`WIDE_OVER_MEDIAN`] × the median h, if there are at most [`MAX_WIDE`] of them;
+/// otherwise none, and the cells are sized by h_max.
+fn wide_particles(h: &[f64], h_max: f64) -> (f64, Vec<u32>) {
+    if h.is_empty() {
+        return (h_max, Vec::new());
+    }
+    let mut sorted = h.to_vec();
+    let mid = sorted.len() / 2;
+    let (_, median, _) = sorted.select_nth_unstable_by(mid, f64::total_cmp);
+    let limit = WIDE_OVER_MEDIAN * *median;
+    let wide: Vec<u32> = (0..h.len() as u32).filter(|&i| h[i as usize] > limit).collect();
+    if wide.is_empty() || wide.len() > MAX_WIDE {
+        return (h_max, Vec::new());
+    }
+    let h_cells = h.iter().copied().filter(|&x| x <= limit).fold(0.0, f64::max);
+    (h_cells, wide)
 }
 
 /// Neighbour indices of every particle in compressed-row form.

@@ -70,3 +70,47 @@ fn too_small_periodic_box_is_refused() {
     let p = Some(Periodic { lo: 0.0, hi: 0.1 });
     assert!(neighbour_list(&pos, &h, &Domain { periodic: [p, None, None] }).is_err());
 }
+
+/// A few particles with h far above the rest (the seed's one-particle bullet: h = its
+/// radius, 3× the target's h at T1's resolution) are set aside as wide particles: the
+/// cells keep the size the others need, and the pair set is still brute force's, for wide
+/// partners inside and outside the scanned cells, open and periodic, and for wide pairs.
+#[test]
+fn a_few_wide_particles_keep_the_cells_small_and_equal_brute_force() {
+    use sph::neighbours::CellGrid;
+    let side = 1.0;
+    let p = Some(Periodic { lo: 0.0, hi: side });
+    for periodic in [[None, None, None], [p, p, p], [None, p, p]] {
+        let domain = Domain { periodic };
+        let (mut pos, mut h) = random_set(3000, side, 0.03, 6);
+        // Five wide particles, h 3–6× the others, two of them close enough to pair.
+        for (k, (x, f)) in [
+            (Vector3::new(0.5, 0.5, 0.5), 3.0),
+            (Vector3::new(0.55, 0.5, 0.52), 6.0),
+            (Vector3::new(0.02, 0.97, 0.5), 4.0),
+            (Vector3::new(0.9, 0.1, 0.05), 3.5),
+            (Vector3::new(0.3, 0.7, 0.99), 5.0),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            pos[100 * k] = x;
+            h[100 * k] = 0.03 * f;
+        }
+        let h_max = h.iter().cloned().fold(0.0, f64::max);
+        let grid = CellGrid::new(&pos, &h, &domain).unwrap();
+        // Cells sized by the non-wide particles (h ≤ 1.5 × 0.03), not by h_max = 0.18.
+        assert!(grid.cell_size().iter().all(|&c| c < 0.5 * 2.0 * h_max), "{:?}", grid.cell_size());
+        let pairs = assert_same(&pos, &h, &domain);
+        assert!(pairs > 3000);
+        // The wide particles have partners beyond the 27 cells around them (farther than two
+        // cell edges), so the wide path is exercised.
+        let list = neighbour_list(&pos, &h, &domain).unwrap();
+        let edge = grid.cell_size().iter().cloned().fold(0.0, f64::max);
+        let far = list
+            .neighbours(100)
+            .iter()
+            .filter(|&&b| domain.separation(&pos[100], &pos[b as usize]).norm() > 2.0 * edge);
+        assert!(far.count() > 10);
+    }
+}
