@@ -8,6 +8,7 @@ use crate::output::picture::{write_damage_picture, View};
 use crate::output::vtu::{write_collection, write_snapshot};
 use anyhow::Context as _;
 use clap::Args;
+use impact::crater::CraterAxis;
 use impact::run::{damaged_mass_fractions, drive, RunEvent};
 use impact::scenario::{BodySummary, InitialConditions, Scenario};
 use impact::statistics::{
@@ -52,6 +53,11 @@ struct OutputRecord {
     /// Fragment and aggregate counts, largest fractions and water bins, per fragment variant.
     #[serde(default)]
     statistics: Option<PerLinking<BriefStatistics>>,
+    /// The target's transient crater depth (m) along the axis from the first-contact point
+    /// to its centre, in a column of radius Δx, with the fragments' linking length
+    /// ([`impact::crater`]); absent without an impact.
+    #[serde(default)]
+    crater_depth: Option<f64>,
 }
 
 #[derive(Clone, Debug, Serialize, Deserialize)]
@@ -311,6 +317,20 @@ fn continue_run(
     Ok(Finished { summary: serde_json::to_value(&summary)?, sim, peak })
 }
 
+/// The centre of mass of `body` (the origin if it has no particles).
+fn body_centre(p: &sph::Particles, body: u32) -> nalgebra::Vector3<f64> {
+    let (mut m, mut c) = (0.0, nalgebra::Vector3::zeros());
+    for a in (0..p.len()).filter(|&a| p.body[a] == body) {
+        m += p.mass[a];
+        c += p.pos[a] * p.mass[a];
+    }
+    if m > 0.0 {
+        c / m
+    } else {
+        c
+    }
+}
+
 fn write_summary(out: &Path, summary: &Summary) -> anyhow::Result<()> {
     let path = out.join(SUMMARY);
     std::fs::write(&path, serde_json::to_string_pretty(summary)?)
@@ -331,18 +351,7 @@ fn write_output(
     let picture = format!("damage_{index:03}.png");
     let target = ic.target.unwrap_or(0);
     let p = sim.particles();
-    let centre = {
-        let (mut m, mut c) = (0.0, nalgebra::Vector3::zeros());
-        for a in (0..p.len()).filter(|&a| p.body[a] == target as u32) {
-            m += p.mass[a];
-            c += p.pos[a] * p.mass[a];
-        }
-        if m > 0.0 {
-            c / m
-        } else {
-            c
-        }
-    };
+    let centre = body_centre(p, target as u32);
     let view = View {
         particles: p,
         body: target as u32,
@@ -364,5 +373,15 @@ fn write_output(
             mass_fraction_d_above_0_9: most[i],
         })
         .collect();
-    Ok(OutputRecord { time, snapshot, picture, damage, statistics: None })
+    let crater_depth = ic
+        .contact_point
+        .and_then(|contact| {
+            // PHYSICS.md's friends-of-friends linking length, 2 h_initial.
+            let q = &ic.particles;
+            let h = (0..q.len()).filter(|&a| q.body[a] == target as u32).map(|a| q.h[a]).fold(0.0, f64::max);
+            let link = 2.0 * h;
+            CraterAxis::new(contact, body_centre(&ic.particles, target as u32), ic.spacing, link)
+        })
+        .and_then(|axis| axis.depth(&ic.particles, p, target as u32));
+    Ok(OutputRecord { time, snapshot, picture, damage, statistics: None, crater_depth })
 }

@@ -8,6 +8,7 @@
 
 pub mod bodies;
 pub mod coupling;
+pub mod crater;
 pub mod encounter;
 pub mod equilibrium;
 pub mod fragments;
