@@ -158,9 +158,10 @@ pub struct RunConfig {
     pub dt_collapse_fraction: f64,
     /// An upper bound on dt in seconds, if any.
     pub max_dt: Option<f64>,
-    /// Verlet skin: neighbour candidates are found out to 2 h_ab (1 + skin) once per step
-    /// and reused for the corrector unless particles moved too far; 0.1. Results do not
-    /// depend on it (the pair rule is applied exactly in every evaluation).
+    /// Verlet skin: neighbour candidates are found out to 2 h_ab (1 + skin) and the list is
+    /// kept over stages and steps until particles have moved too far; 0.1. Results do not
+    /// depend on it, bit for bit (the pair rule is applied exactly in every evaluation, and
+    /// rows are in index order).
     pub neighbour_skin: f64,
     /// Re-sort particles by cell every this many steps, for cache locality; 0 = only at
     /// start.

@@ -332,8 +332,11 @@ impl NeighbourList {
 }
 
 impl CellGrid {
-    /// Every particle's partners within the grid's reach, in the grid's fixed order. Built
-    /// in parallel chunks and joined in order, so the list is the same for any thread count.
+    /// Every particle's partners within the grid's reach, each row in ascending index order.
+    /// Built in parallel chunks and joined in order, so the list is the same for any thread
+    /// count. Index order, rather than the grid's, makes the order in which a pair sum meets
+    /// the partners that pass the pair rule independent of when the list was built, so that
+    /// a Verlet list kept over several steps gives the results of one built every step.
     pub fn neighbour_list(&self) -> NeighbourList {
         const CHUNK: usize = 512;
         let n = self.coord_of.len();
@@ -345,6 +348,7 @@ impl CellGrid {
                 for a in c * CHUNK..((c + 1) * CHUNK).min(n) {
                     let before = indices.len();
                     self.for_each_neighbour(a, |b, _, _, _| indices.push(b as u32));
+                    indices[before..].sort_unstable();
                     counts.push((indices.len() - before) as u32);
                 }
                 (counts, indices)

@@ -104,6 +104,17 @@ pub struct Simulation {
     steps: u64,
     first_courant_dt: Option<f64>,
     start: Particles,
+    /// The Verlet list and the positions and h it was built at, kept across steps while
+    /// it holds every pair (`list_holds`); dropped when particles are reordered. Not part
+    /// of the state: rows are in index order, so results do not depend on when it was built.
+    list: Option<VerletList>,
+}
+
+/// A neighbour list out to 2 h_ab (1 + skin), with the state it was built at.
+struct VerletList {
+    list: NeighbourList,
+    pos: Vec<nalgebra::Vector3<f64>>,
+    h: Vec<f64>,
 }
 
 impl Simulation {
@@ -140,6 +151,7 @@ impl Simulation {
             steps: 0,
             first_courant_dt: None,
             start: Particles::default(),
+            list: None,
         };
         for x in sim.particles.pos.iter_mut() {
             domain.wrap(x);
@@ -196,6 +208,7 @@ impl Simulation {
             steps: c.steps,
             first_courant_dt: c.first_courant_dt,
             start: Particles::default(),
+            list: None,
         })
     }
 
@@ -205,6 +218,7 @@ impl Simulation {
 
     /// Mutable access for set-up and kinematic tests (prescribed velocity fields).
     pub fn particles_mut(&mut self) -> &mut Particles {
+        self.list = None;
         &mut self.particles
     }
 
@@ -271,18 +285,32 @@ impl Simulation {
         Ok(grid.neighbour_list())
     }
 
-    /// Whether a list built at `y0` still holds every pair of the current state: no pair
-    /// can have closed in by more than twice the largest displacement d, and h_ab grew by at
-    /// most the factor g, so the list (built out to 2 h_ab (1 + skin)) suffices while
-    /// d ≤ h_min (1 + skin − g).
-    fn candidates_still_valid(&self, y0: &Particles) -> bool {
+    /// Keeps the Verlet list if it still holds every pair of the current state, else builds
+    /// a new one: no pair can have closed in by more than twice the largest displacement d
+    /// since the list was built, and h_ab grew by at most the factor g, so the list (built
+    /// out to 2 h_ab (1 + skin)) suffices while d ≤ h_min (1 + skin − g), h_min its
+    /// smallest h.
+    fn refresh_list(&mut self) -> Result<(), SphError> {
         let p = &self.particles;
-        let domain = &self.domain;
-        let (d, g, h_min) = (0..p.len())
-            .into_par_iter()
-            .map(|a| (domain.separation(&p.pos[a], &y0.pos[a]).norm(), p.h[a] / y0.h[a], y0.h[a]))
-            .reduce(|| (0.0, 0.0, f64::INFINITY), |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.min(y.2)));
-        d <= h_min * (1.0 + self.config.neighbour_skin - g)
+        let holds = self.list.as_ref().is_some_and(|v| {
+            let domain = &self.domain;
+            let (d, g, h_min) = (0..p.len())
+                .into_par_iter()
+                .map(|a| (domain.separation(&p.pos[a], &v.pos[a]).norm(), p.h[a] / v.h[a], v.h[a]))
+                .reduce(|| (0.0, 0.0, f64::INFINITY), |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.min(y.2)));
+            v.pos.len() == p.len() && d <= h_min * (1.0 + self.config.neighbour_skin - g)
+        });
+        if !holds {
+            let list = self.candidates()?;
+            self.list = Some(VerletList { list, pos: p.pos.clone(), h: p.h.clone() });
+        }
+        Ok(())
+    }
+
+    /// The right-hand side of the current particles on the kept Verlet list.
+    fn rates_on_list(&self) -> Rates {
+        let list = &self.list.as_ref().expect("refresh_list ran before").list;
+        self.rates_on(&self.particles, list)
     }
 
     /// Sorts particles by material, and by cell inside each material range.
@@ -300,18 +328,21 @@ impl Simulation {
             self.ranges.push(start..order.len());
         }
         self.particles.permute(&order);
+        self.list = None;
         Ok(())
     }
 
     /// Advances by one step of at most `dt_max` seconds.
     ///
-    /// Stages, in order: build the Verlet list (cell grid, skin); evaluate f(yₙ); choose dt;
-    /// predict y* = yₙ + dt f(yₙ), apply yield and wrap; check y* is finite; rebuild the
-    /// list only if particles moved beyond the skin, and evaluate f(y*); correct yₙ₊₁ = yₙ + dt/2 (f(yₙ) + f(y*)), apply yield and wrap; check
-    /// finiteness; reorder by cell every `reorder_interval` steps.
+    /// Stages, in order: keep the Verlet list (cell grid, skin) or rebuild it if particles
+    /// moved beyond the skin since it was built; evaluate f(yₙ); choose dt; predict
+    /// y* = yₙ + dt f(yₙ), apply yield and wrap; check y* is finite; keep or rebuild the list
+    /// again and evaluate f(y*); correct yₙ₊₁ = yₙ + dt/2 (f(yₙ) + f(y*)), apply yield and
+    /// wrap; check finiteness; reorder by cell (and drop the list) every `reorder_interval`
+    /// steps.
     pub fn step(&mut self, dt_max: f64) -> Result<StepInfo, SphError> {
-        let mut list = self.candidates()?;
-        let r0 = self.rates_on(&self.particles, &list);
+        self.refresh_list()?;
+        let r0 = self.rates_on_list();
         let mut info = self.time_step(&r0)?;
         if dt_max < info.dt {
             info.dt = dt_max;
@@ -322,10 +353,8 @@ impl Simulation {
         self.start.clone_from(&self.particles);
         advance(&mut self.particles, &self.start, &r0, None, dt);
         self.finish_stage(self.time + dt)?;
-        if !self.candidates_still_valid(&self.start) {
-            list = self.candidates()?;
-        }
-        let r1 = self.rates_on(&self.particles, &list);
+        self.refresh_list()?;
+        let r1 = self.rates_on_list();
         advance(&mut self.particles, &self.start, &r0, Some(&r1), dt);
         self.time += dt;
         self.steps += 1;

@@ -1,5 +1,7 @@
 //! One thread and two threads give bit-identical results: every loop is a gather over a
-//! fixed neighbour order and every reduction runs in a fixed order.
+//! fixed neighbour order and every reduction runs in a fixed order. So does any Verlet skin:
+//! the list is kept over steps until particles move beyond the skin, and its rows are in
+//! index order, so a pair sum meets its partners in the same order whichever list it reads.
 
 mod common;
 
@@ -7,6 +9,10 @@ use nalgebra::Vector3;
 use sph::{Domain, Particles, RunConfig, Simulation};
 
 fn collide(threads: usize) -> (Vec<u64>, f64) {
+    collide_with(threads, RunConfig::default().neighbour_skin, 4)
+}
+
+fn collide_with(threads: usize, neighbour_skin: f64, reorder_interval: u64) -> (Vec<u64>, f64) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
         let basalt = common::basalt();
@@ -18,7 +24,7 @@ fn collide(threads: usize) -> (Vec<u64>, f64) {
         for v in p.vel.iter_mut().skip(n0) {
             *v = Vector3::new(-300.0, 0.0, 0.0);
         }
-        let config = RunConfig { reorder_interval: 4, ..RunConfig::default() };
+        let config = RunConfig { reorder_interval, neighbour_skin, ..RunConfig::default() };
         let mut sim = Simulation::new(p, vec![basalt, ice], config, Domain::open()).unwrap();
         for _ in 0..30 {
             sim.step(f64::INFINITY).unwrap();
@@ -43,4 +49,14 @@ fn one_and_two_threads_are_bit_identical() {
     let (b, tb) = collide(2);
     assert_eq!(ta.to_bits(), tb.to_bits());
     assert!(a == b, "states differ between 1 and 2 threads");
+}
+
+/// A thin skin rebuilds the list nearly every stage, a thick one keeps it for the whole run
+/// (no reordering): the candidate sets differ, the results must not, bit for bit.
+#[test]
+fn the_verlet_skin_and_list_reuse_do_not_change_a_bit() {
+    let (a, ta) = collide_with(2, 0.001, 0);
+    let (b, tb) = collide_with(2, 0.5, 0);
+    assert_eq!(ta.to_bits(), tb.to_bits());
+    assert!(a == b, "states differ between skins 0.001 and 0.5");
 }
