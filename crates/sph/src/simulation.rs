@@ -105,7 +105,8 @@ pub struct Simulation {
     first_courant_dt: Option<f64>,
     start: Particles,
     /// The Verlet list and the positions and h it was built at, kept across steps while
-    /// it holds every pair (`list_holds`); dropped when particles are reordered. Not part
+    /// it holds every pair (`refresh_list`); dropped when particles are reordered or handed
+    /// out through `particles_mut` (the only ways their order or number can change). Not part
     /// of the state: rows are in index order, so results do not depend on when it was built.
     list: Option<VerletList>,
 }
@@ -298,7 +299,7 @@ impl Simulation {
                 .into_par_iter()
                 .map(|a| (domain.separation(&p.pos[a], &v.pos[a]).norm(), p.h[a] / v.h[a], v.h[a]))
                 .reduce(|| (0.0, 0.0, f64::INFINITY), |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.min(y.2)));
-            v.pos.len() == p.len() && d <= h_min * (1.0 + self.config.neighbour_skin - g)
+            d <= h_min * (1.0 + self.config.neighbour_skin - g)
         });
         if !holds {
             let list = self.candidates()?;
