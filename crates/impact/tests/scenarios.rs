@@ -82,6 +82,27 @@ fn ba94_t3_has_the_seed_counts_and_a_one_particle_bullet() {
     check_first_contact(&ic, 0, 1);
 }
 
+/// Issue 3's comparison: the bullet resolved by at least 100 particles at T1's spacing (the
+/// same target build), only the target fracturing, every bullet particle on the common lattice
+/// with mass ρ0 Δx³ and h = 1.2 Δx (PHYSICS.md), and t = 0 at first contact.
+#[test]
+fn ba94_t1_resolved_bullet_puts_over_100_particles_on_t1s_lattice() {
+    let t1 = build("ba94_t1");
+    let ic = build("ba94_t1_resolved_bullet");
+    assert_eq!(ic.spacing, t1.spacing, "the same Δx as T1");
+    assert_eq!(ic.bodies[0].particles, t1.bodies[0].particles, "the same target");
+    let bullet = &ic.bodies[1];
+    assert!(bullet.particles >= 100, "{} bullet particles", bullet.particles);
+    assert_eq!(bullet.flaws, 0, "only the target fractures");
+    let p = &ic.particles;
+    let dx = ic.spacing;
+    for a in (0..p.len()).filter(|&a| p.body[a] == 1) {
+        assert!((p.mass[a] / (1180.0 * dx.powi(3)) - 1.0).abs() < 1e-12, "mass {}", p.mass[a]);
+        assert!((p.h[a] / (1.2 * dx) - 1.0).abs() < 1e-12, "h {}", p.h[a]);
+    }
+    check_first_contact(&ic, 0, 1);
+}
+
 fn error_of(text: &str) -> String {
     match Scenario::from_toml_str(text, "bad.toml") {
         Err(e) => e.to_string(),
