@@ -101,6 +101,20 @@ struct Summary {
 }
 
 impl Summary {
+    /// A run continued from its last output is running again, towards `end_time`: the status,
+    /// error, final-state statistics and peak memory of its previous end no longer describe it,
+    /// and the summaries written at its outputs must not say so.
+    fn reopen(&mut self, end_time: f64) {
+        self.status = "running".into();
+        self.error = None;
+        self.end_time = end_time;
+        self.peak_rss_bytes = None;
+        self.fragments = None;
+        self.aggregates = None;
+        self.water = None;
+        self.outcome = None;
+    }
+
     fn set_statistics(&mut self, s: ImpactStatistics) {
         self.fragments = Some(s.fragments);
         self.aggregates = Some(s.aggregates);
@@ -218,7 +232,7 @@ fn continue_run(
 ) -> anyhow::Result<Finished> {
     let end = end_time.unwrap_or(ic.end_time);
     let analysis = Analysis::from_initial_conditions(ic);
-    summary.end_time = end;
+    summary.reopen(end);
     let start = Instant::now();
     let wall_before = summary.wall_seconds;
     let t0 = sim.time();
@@ -384,4 +398,42 @@ fn write_output(
         })
         .and_then(|axis| axis.depth(&ic.particles, p, target as u32));
     Ok(OutputRecord { time, snapshot, picture, damage, statistics: None, crater_depth })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The summary of a run that ended (here: failed) and is resumed towards a later end time
+    /// reads "running" again, without the old end's error and peak memory, and keeps what the
+    /// run did so far (its steps, wall time, start diagnostics and outputs).
+    #[test]
+    fn a_resumed_summary_is_running_again_and_keeps_its_history() {
+        let d = serde_json::json!({
+            "mass": 1.0, "momentum": [0.0, 0.0, 0.0], "angular_momentum": [0.0, 0.0, 0.0],
+            "momentum_scale": 1.0, "kinetic_energy": 1.0, "internal_energy": 0.0,
+            "potential_energy": 0.0, "total_energy": 1.0
+        });
+        let mut summary: Summary = serde_json::from_value(serde_json::json!({
+            "scenario": "s", "status": "failed", "error": "dt collapsed", "spacing": 0.1,
+            "bodies": [], "contact_point": null, "start_time": -1e-6, "end_time": 1e-5,
+            "time": 1e-5, "steps": 40, "steps_by_limit": {"courant": 40}, "wall_seconds": 3.0,
+            "peak_rss_bytes": 1000, "diagnostics_start": d, "diagnostics_end": d,
+            "outputs": [{"time": 1e-5, "snapshot": "snapshot_000.vtu", "picture": "damage_000.png",
+                         "damage": [], "statistics": null, "crater_depth": null}]
+        }))
+        .unwrap();
+        summary.reopen(4e-5);
+        let v = serde_json::to_value(&summary).unwrap();
+        assert_eq!(v["status"], "running");
+        assert!(v["error"].is_null() && v["peak_rss_bytes"].is_null());
+        for key in ["fragments", "aggregates", "water", "outcome"] {
+            assert!(v[key].is_null(), "{key}");
+        }
+        assert_eq!(v["end_time"], 4e-5);
+        assert_eq!((v["steps"].as_u64(), v["wall_seconds"].as_f64()), (Some(40), Some(3.0)));
+        assert_eq!(v["steps_by_limit"]["courant"], 40);
+        assert_eq!(v["outputs"].as_array().map(Vec::len), Some(1));
+        assert_eq!(v["diagnostics_start"], d);
+    }
 }
