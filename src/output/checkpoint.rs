@@ -4,6 +4,7 @@
 //! self-describing format; serde_json round-trips f64 exactly).
 
 use serde::{Deserialize, Serialize};
+use sph::rates::Rates;
 use sph::{Checkpoint, Domain, Particles};
 use std::path::Path;
 
@@ -28,6 +29,8 @@ struct Stored {
     time: f64,
     steps: u64,
     first_courant_dt: Option<f64>,
+    /// The integrator's memory ([`Checkpoint::rates`]).
+    rates: Option<Rates>,
     peak_energy: Vec<f64>,
 }
 
@@ -41,6 +44,7 @@ pub fn write(path: &Path, state: &RunState) -> anyhow::Result<()> {
         time: c.time,
         steps: c.steps,
         first_courant_dt: c.first_courant_dt,
+        rates: c.rates.clone(),
         peak_energy: state.peak_energy.clone(),
     };
     let tmp = path.with_extension("tmp");
@@ -64,6 +68,7 @@ pub fn read(path: &Path) -> anyhow::Result<RunState> {
             time: stored.time,
             steps: stored.steps,
             first_courant_dt: stored.first_courant_dt,
+            rates: stored.rates,
         },
         peak_energy: stored.peak_energy,
     })

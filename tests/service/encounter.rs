@@ -261,7 +261,7 @@ async fn progress_over(
 #[tokio::test]
 async fn a_real_job_resumes_from_its_checkpoint_after_sigterm_and_sigkill() {
     const RESUMED_PARTICLES: u64 = 400;
-    const RESUMED_END_TIME_FACTOR: f64 = 3.0;
+    const RESUMED_END_TIME_FACTOR: f64 = 12.0;
     let dir = scratch();
     let db = db_path(&dir);
     let args = [

@@ -147,13 +147,20 @@ pub struct RunConfig {
     pub variable_h: bool,
     /// Which von Mises return to apply.
     pub von_mises_return: VonMisesReturn,
-    /// Rate-limit floors as fractions of the material's scales: density 0.01 ρ0, energy
-    /// 1e-3 u_iv, stress 1e-3 Y (PHYSICS.md). `density_floor` ρ0 is also the lowest density
-    /// a material with a ρ0 is integrated to (after every stage): continuity can otherwise
-    /// drive ρ through zero in freely expanding material without tension.
+    /// Rate-limit floors as fractions of the material's scales ([`crate::time_step`]): density
+    /// 0.01 ρ0, energy 1e-3 u_iv (PHYSICS.md), stress 1 Y on the von Mises norm (the stress
+    /// increment of a step is bounded by C (‖S‖ + Y); ARCHITECTURE.md, "Time step").
+    /// `density_floor` ρ0 is also the lowest density a material with a ρ0 is integrated to
+    /// (after every stage): continuity can otherwise drive ρ through zero in freely
+    /// expanding material without tension.
     pub density_floor: f64,
     pub energy_floor: f64,
     pub stress_floor: f64,
+    /// The largest change of D^(1/3) in one step, if any (PHYSICS.md's 0.1); none by default:
+    /// the growth is integrated exactly at the activated count ([`crate::time_step`]), and a
+    /// cap changed the seed impact's damaged mass by less than its resolution
+    /// (ARCHITECTURE.md, "Time step").
+    pub max_damage_change: Option<f64>,
     /// A step below this fraction of the first step's Courant dt ends the run; 1e-6.
     pub dt_collapse_fraction: f64,
     /// An upper bound on dt in seconds, if any.
@@ -188,7 +195,8 @@ impl Default for RunConfig {
             von_mises_return: VonMisesReturn::Radial,
             density_floor: 0.01,
             energy_floor: 1e-3,
-            stress_floor: 1e-3,
+            stress_floor: 1.0,
+            max_damage_change: None,
             dt_collapse_fraction: 1e-6,
             max_dt: None,
             neighbour_skin: 0.1,

@@ -22,6 +22,8 @@ pub mod particles;
 pub mod rates;
 pub mod rheology;
 pub mod simulation;
+pub mod time_step;
+mod validation;
 
 pub use config::{ArtificialStress, RunConfig, SelfGravity, Summation, ViscositySwitch, Xsph};
 pub use diagnostics::Diagnostics;

@@ -21,8 +21,7 @@ use crate::artificial_viscosity::{alpha_rate, coefficients, pi_ab};
 use crate::config::RunConfig;
 use crate::domain::Domain;
 use crate::fracture::{
-    active_flaws, damage_cap, damage_growth_rate, damaged_pressure, largest_principal_value, young_modulus,
-    Fracture,
+    active_flaws, damage_growth_rate, damaged_pressure, largest_principal_value, young_modulus, Fracture,
 };
 use crate::gravity::{self, Sources};
 use crate::material::Material;
@@ -31,15 +30,18 @@ use crate::particles::Particles;
 use crate::rheology::hooke_jaumann::stress_rate;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
 /// The time derivatives of one particle, and what the time-step criteria need.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ParticleRate {
     /// dx/dt: the velocity, plus the XSPH term where on.
     pub dpos: Vector3<f64>,
     /// dv/dt.
     pub dvel: Vector3<f64>,
+    /// The part of dv/dt that self-gravity gives (zero without it).
+    pub dvel_gravity: Vector3<f64>,
     /// dρ/dt.
     pub ddensity: f64,
     /// du/dt.
@@ -48,7 +50,8 @@ pub struct ParticleRate {
     pub dh: f64,
     /// dS/dt.
     pub dstress: Matrix3<f64>,
-    /// d(D^(1/3))/dt (zero for particles with too few neighbours, or at their cap).
+    /// d(D^(1/3))/dt at the activated count (zero for particles with too few neighbours or
+    /// without an active flaw); the integrator holds D at its cap.
     pub ddamage_cbrt: f64,
     /// dα/dt of the viscosity switch (zero when it is off).
     pub dav_alpha: f64,
@@ -67,7 +70,7 @@ pub struct ParticleRate {
 }
 
 /// One full right-hand side, with the EOS results it used.
-#[derive(Clone, Debug, Default)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Rates {
     pub particle: Vec<ParticleRate>,
     /// The pressure used: the EOS value, with tension reduced by (1 − D).
@@ -75,6 +78,21 @@ pub struct Rates {
     pub sound_speed: Vec<f64>,
     /// The gravitational potential Φ (J/kg) of each particle; empty when self-gravity is off.
     pub gravitational_potential: Vec<f64>,
+}
+
+impl Rates {
+    /// Reorders every per-particle entry as [`Particles::permute`] does.
+    pub fn permute(&mut self, order: &[usize]) {
+        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+            if !v.is_empty() {
+                *v = order.iter().map(|&i| v[i]).collect();
+            }
+        }
+        apply(&mut self.particle, order);
+        apply(&mut self.pressure, order);
+        apply(&mut self.sound_speed, order);
+        apply(&mut self.gravitational_potential, order);
+    }
 }
 
 /// Everything an evaluation reads besides the particles.
@@ -185,9 +203,7 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
                 let thresholds = p.flaws.of(p.id[a]);
                 let sigma_max = largest_principal_value(&sigma);
                 active = active_flaws(thresholds, sigma_max, damage, fc.young_modulus, active);
-                let cap = damage_cap(active, thresholds.len() as u32);
-                damage_rate =
-                    damage_growth_rate(active, dcbrt, cap, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
+                damage_rate = damage_growth_rate(active, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
             }
             Local {
                 signal_speed,
@@ -339,6 +355,7 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
             ParticleRate {
                 dpos,
                 dvel: acc,
+                dvel_gravity: Vector3::zeros(),
                 ddensity,
                 denergy,
                 dh,
@@ -357,7 +374,10 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
     let gravitational_potential = match &cfg.self_gravity {
         Some(g) => {
             let fields = gravity::field(&Sources { pos: &p.pos, mass: &p.mass, h: &p.h }, g, kernel);
-            particle.par_iter_mut().zip(&fields).for_each(|(r, f)| r.dvel += f.acceleration);
+            particle.par_iter_mut().zip(&fields).for_each(|(r, f)| {
+                r.dvel += f.acceleration;
+                r.dvel_gravity = f.acceleration;
+            });
             fields.iter().map(|f| f.potential).collect()
         }
         None => Vec::new(),

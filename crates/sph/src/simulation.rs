@@ -1,6 +1,5 @@
 //! The simulation: particles, materials, configuration, and the time integrator.
 
-use crate::artificial_viscosity::coefficients;
 use crate::config::RunConfig;
 use crate::diagnostics::Diagnostics;
 use crate::domain::Domain;
@@ -12,40 +11,13 @@ use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
 use crate::rates::{evaluate, Context, Rates};
 use crate::rheology::von_mises;
+use crate::time_step;
+use crate::validation::{check_finite, validate};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::ops::{ControlFlow, Range};
 
-/// The largest change of D^(1/3) in one step (PHYSICS.md "Time integration").
-const MAX_DAMAGE_CBRT_CHANGE: f64 = 0.1;
-
-/// What limited a time step.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum StepLimit {
-    Courant,
-    Acceleration,
-    Density,
-    Energy,
-    Stress,
-    Damage,
-    MaxDt,
-    EndTime,
-}
-
-impl StepLimit {
-    pub fn name(self) -> &'static str {
-        match self {
-            StepLimit::Courant => "courant",
-            StepLimit::Acceleration => "acceleration",
-            StepLimit::Density => "density rate",
-            StepLimit::Energy => "energy rate",
-            StepLimit::Stress => "stress rate",
-            StepLimit::Damage => "damage rate",
-            StepLimit::MaxDt => "max_dt",
-            StepLimit::EndTime => "end time",
-        }
-    }
-}
+pub use crate::time_step::StepLimit;
 
 /// The outcome of one step.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,14 +58,29 @@ pub struct Checkpoint {
     pub time: f64,
     pub steps: u64,
     pub first_courant_dt: Option<f64>,
+    /// The right-hand side the next step starts from (the integrator's memory: it was
+    /// evaluated at the predicted state of the step that reached this one); None before the
+    /// first step, when the next step evaluates it.
+    #[serde(default)]
+    pub rates: Option<Rates>,
 }
 
 /// An SPH simulation of elastic-plastic solids and fluids.
 ///
-/// Integration is Heun's predictor–corrector (second order, two evaluations per step):
-/// y* = yₙ + dt f(yₙ), yₙ₊₁ = yₙ + dt/2 (f(yₙ) + f(y*)), with dt from the criteria at yₙ.
-/// After each stage the yield limit is applied to S and positions are wrapped into a
-/// periodic box.
+/// Integration is a second-order predictor–corrector with one evaluation of the right-hand
+/// side per step (ARCHITECTURE.md, "One step"), the scheme of Phantom's leapfrog (Price et
+/// al. 2018, §2.3.4) and OpenSPH's predictor–corrector: with fₙ the rates the previous step
+/// evaluated,
+///
+/// - positions drift xₙ₊₁ = xₙ + dt ẋₙ + dt²/2 aₙ (exact for constant acceleration);
+/// - every first-order field q (v, ρ, u, S, D^(1/3), α, h) is predicted, q* = qₙ + dt fₙ;
+/// - f* = f(xₙ₊₁, q*) is evaluated once, and corrects qₙ₊₁ = qₙ + dt/2 (fₙ + f*) (the
+///   trapezoid);
+/// - f* is the next step's fₙ₊₁: it differs from f(xₙ₊₁, qₙ₊₁) by O(dt²), which keeps the
+///   scheme second order.
+///
+/// After each stage the yield limit is applied to S, ρ is kept above its floor, D at its
+/// cap, and positions are wrapped into a periodic box.
 pub struct Simulation {
     particles: Particles,
     materials: Vec<Material>,
@@ -103,7 +90,15 @@ pub struct Simulation {
     time: f64,
     steps: u64,
     first_courant_dt: Option<f64>,
-    start: Particles,
+    /// The rates the next step starts from ([`Checkpoint::rates`]); None when the next step
+    /// must evaluate them (before the first step, after `particles_mut`).
+    rates: Option<Rates>,
+    /// Right-hand sides evaluated so far by this object (not part of the state: for
+    /// benchmarks).
+    evaluations: u64,
+    /// The first-order fields at the start of the step being taken (scratch space kept
+    /// between steps for its allocation).
+    start: StepStart,
     /// The Verlet list and the positions and h it was built at, kept across steps while
     /// it holds every pair (`refresh_list`); dropped when particles are reordered or handed
     /// out through `particles_mut` (the only ways their order or number can change). Not part
@@ -151,7 +146,9 @@ impl Simulation {
             time: 0.0,
             steps: 0,
             first_courant_dt: None,
-            start: Particles::default(),
+            rates: None,
+            evaluations: 0,
+            start: StepStart::default(),
             list: None,
         };
         for x in sim.particles.pos.iter_mut() {
@@ -180,6 +177,7 @@ impl Simulation {
             time: self.time,
             steps: self.steps,
             first_courant_dt: self.first_courant_dt,
+            rates: self.rates.clone(),
         }
     }
 
@@ -199,6 +197,9 @@ impl Simulation {
         if at != c.particles.len() {
             return Err(SphError::InvalidSetup("checkpoint particles are not sorted by material".into()));
         }
+        if c.rates.as_ref().is_some_and(|r| r.particle.len() != c.particles.len()) {
+            return Err(SphError::InvalidSetup("checkpoint rates do not match its particles".into()));
+        }
         Ok(Self {
             particles: c.particles,
             materials: c.materials,
@@ -208,7 +209,9 @@ impl Simulation {
             time: c.time,
             steps: c.steps,
             first_courant_dt: c.first_courant_dt,
-            start: Particles::default(),
+            rates: c.rates,
+            evaluations: 0,
+            start: StepStart::default(),
             list: None,
         })
     }
@@ -220,6 +223,7 @@ impl Simulation {
     /// Mutable access for set-up and kinematic tests (prescribed velocity fields).
     pub fn particles_mut(&mut self) -> &mut Particles {
         self.list = None;
+        self.rates = None;
         &mut self.particles
     }
 
@@ -246,6 +250,13 @@ impl Simulation {
 
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+
+    /// How many right-hand sides this object has evaluated in its steps (one per step, plus
+    /// one at the first step and after `particles_mut`); outputs' [`Simulation::rates`] are
+    /// not counted. Not part of the state: a resumed run counts from zero.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations
     }
 
     /// The conserved quantities of the current state; with self-gravity on, the potential
@@ -308,10 +319,12 @@ impl Simulation {
         Ok(())
     }
 
-    /// The right-hand side of the current particles on the kept Verlet list.
-    fn rates_on_list(&self) -> Rates {
-        let list = &self.list.as_ref().expect("refresh_list ran before").list;
-        self.rates_on(&self.particles, list)
+    /// The right-hand side of the current particles, on the Verlet list kept or rebuilt.
+    fn evaluate_now(&mut self) -> Result<Rates, SphError> {
+        self.refresh_list()?;
+        let list = &self.list.as_ref().expect("refresh_list keeps a list").list;
+        self.evaluations += 1;
+        Ok(self.rates_on(&self.particles, list))
     }
 
     /// Sorts particles by material, and by cell inside each material range.
@@ -329,21 +342,26 @@ impl Simulation {
             self.ranges.push(start..order.len());
         }
         self.particles.permute(&order);
+        if let Some(r) = self.rates.as_mut() {
+            r.permute(&order);
+        }
         self.list = None;
         Ok(())
     }
 
     /// Advances by one step of at most `dt_max` seconds.
     ///
-    /// Stages, in order: keep the Verlet list (cell grid, skin) or rebuild it if particles
-    /// moved beyond the skin since it was built; evaluate f(yₙ); choose dt; predict
-    /// y* = yₙ + dt f(yₙ), apply yield and wrap; check y* is finite; keep or rebuild the list
-    /// again and evaluate f(y*); correct yₙ₊₁ = yₙ + dt/2 (f(yₙ) + f(y*)), apply yield and
-    /// wrap; check finiteness; reorder by cell (and drop the list) every `reorder_interval`
-    /// steps.
+    /// Stages, in order ([`Simulation`] gives the scheme): the rates fₙ the last step left
+    /// (or, before the first, an evaluation of the current state); dt from the criteria;
+    /// the drift and prediction, then yield, floors, caps and wrap, and the finiteness check;
+    /// keep the Verlet list or rebuild it if particles moved beyond the skin, and evaluate f*;
+    /// the correction, then yield, floors, caps, wrap and the check again; reorder by cell
+    /// (and drop the list) every `reorder_interval` steps.
     pub fn step(&mut self, dt_max: f64) -> Result<StepInfo, SphError> {
-        self.refresh_list()?;
-        let r0 = self.rates_on_list();
+        let r0 = match self.rates.take() {
+            Some(r) => r,
+            None => self.evaluate_now()?,
+        };
         let mut info = self.time_step(&r0)?;
         if dt_max < info.dt {
             info.dt = dt_max;
@@ -351,15 +369,15 @@ impl Simulation {
             info.limiting_particle = None;
         }
         let dt = info.dt;
-        self.start.clone_from(&self.particles);
-        advance(&mut self.particles, &self.start, &r0, None, dt);
+        self.start.save(&self.particles);
+        predict(&mut self.particles, &r0, dt);
         self.finish_stage(self.time + dt)?;
-        self.refresh_list()?;
-        let r1 = self.rates_on_list();
-        advance(&mut self.particles, &self.start, &r0, Some(&r1), dt);
+        let mut r1 = self.evaluate_now()?;
+        correct(&mut self.particles, &self.start, &r0, &mut r1, dt);
         self.time += dt;
         self.steps += 1;
         self.finish_stage(self.time)?;
+        self.rates = Some(r1);
         if self.config.reorder_interval > 0 && self.steps % self.config.reorder_interval == 0 {
             self.reorder()?;
         }
@@ -434,105 +452,18 @@ impl Simulation {
         check_finite(p, time)
     }
 
-    /// dt from PHYSICS.md "Time integration": the minimum over particles of the Courant
-    /// limit C h/(c_sig + 1.2(α c_sig + β max μ_ab)), the acceleration limit C sqrt(h/|a|),
-    /// and for particles with enough neighbours the rate limits C (|q| + floor)/|dq/dt| on
-    /// ρ, u and each component of S.
+    /// dt from the criteria of [`crate::time_step`]; a step below `dt_collapse_fraction` of
+    /// the first step's Courant limit ends the run.
     fn time_step(&mut self, rates: &Rates) -> Result<StepInfo, SphError> {
-        let cfg = &self.config;
-        let c = cfg.courant;
-        let p = &self.particles;
-        let mut best = (f64::INFINITY, usize::MAX, StepLimit::Courant);
-        let mut courant_min = f64::INFINITY;
-        let mut neighbours_total = 0u64;
-        for (mat, range) in self.materials.iter().zip(&self.ranges) {
-            let rho_floor = mat.eos.reference_density().map(|r| cfg.density_floor * r);
-            let u_floor = mat.eos.energy_scale().map(|e| cfg.energy_floor * e);
-            let s_floor = mat.rheology.stress_scale().map(|s| cfg.stress_floor * s);
-            let local = range
-                .clone()
-                .into_par_iter()
-                .map(|a| {
-                    let r = &rates.particle[a];
-                    let h = p.h[a];
-                    let cs = r.signal_speed;
-                    let (alpha, beta) = coefficients(&p.av_alpha, cfg, a);
-                    let courant = c * h / (cs + 1.2 * (alpha * cs + beta * r.max_av_mu));
-                    let mut best = (courant, a, StepLimit::Courant);
-                    let mut consider = |dt: f64, limit: StepLimit| {
-                        if dt < best.0 {
-                            best = (dt, a, limit);
-                        }
-                    };
-                    let acc = r.dvel.norm();
-                    if acc > 0.0 {
-                        consider(c * (h / acc).sqrt(), StepLimit::Acceleration);
-                    }
-                    if r.neighbours as usize >= cfg.min_neighbours {
-                        let rate = |q: f64, dq: f64, floor: f64| {
-                            if dq != 0.0 {
-                                c * (q.abs() + floor) / dq.abs()
-                            } else {
-                                f64::INFINITY
-                            }
-                        };
-                        if let Some(f) = rho_floor {
-                            consider(rate(p.density[a], r.ddensity, f), StepLimit::Density);
-                        }
-                        if let Some(f) = u_floor {
-                            consider(rate(p.energy[a], r.denergy, f), StepLimit::Energy);
-                        }
-                        // The stress that acts is the damage-reduced (1 − D) S (PHYSICS.md
-                        // "Fracture"), so the limit is on its change: C (|(1 − D) S| + floor)
-                        // /|(1 − D) dS/dt|. Fully damaged material carries no deviatoric stress
-                        // and sets no limit, however fast its (inert) S changes.
-                        let intact = 1.0 - p.damage_cbrt[a].powi(3);
-                        if let Some(f) = s_floor.filter(|_| intact > 0.0) {
-                            let s = &p.stress[a];
-                            for k in 0..9 {
-                                consider(rate(intact * s[k], intact * r.dstress[k], f), StepLimit::Stress);
-                            }
-                        }
-                        // D^(1/3) changes by at most 0.1 per step. The change is also clamped
-                        // at the cap n_act/n_flaws, so a particle within 0.1 of its cap
-                        // cannot exceed it in any dt and sets no limit.
-                        if r.ddamage_cbrt > 0.0 {
-                            let n_flaws = p.flaws.of(p.id[a]).len() as u32;
-                            let headroom = damage_cap(r.active_flaws, n_flaws) - p.damage_cbrt[a];
-                            if headroom > MAX_DAMAGE_CBRT_CHANGE {
-                                consider(MAX_DAMAGE_CBRT_CHANGE / r.ddamage_cbrt, StepLimit::Damage);
-                            }
-                        }
-                    }
-                    (best, courant, r.neighbours as u64)
-                })
-                .reduce(
-                    || ((f64::INFINITY, usize::MAX, StepLimit::Courant), f64::INFINITY, 0),
-                    |x, y| {
-                        let best = if (y.0 .0, y.0 .1) < (x.0 .0, x.0 .1) { y.0 } else { x.0 };
-                        (best, x.1.min(y.1), x.2 + y.2)
-                    },
-                );
-            if (local.0 .0, local.0 .1) < (best.0, best.1) {
-                best = local.0;
-            }
-            courant_min = courant_min.min(local.1);
-            neighbours_total += local.2;
-        }
-        let mut info = StepInfo {
-            dt: best.0,
-            limit: best.2,
-            limiting_particle: (best.1 != usize::MAX).then_some(best.1),
-            neighbours_mean: neighbours_total as f64 / p.len().max(1) as f64,
+        let choice = time_step::choose(&self.particles, &self.materials, &self.ranges, &self.config, rates);
+        let info = StepInfo {
+            dt: choice.dt,
+            limit: choice.limit,
+            limiting_particle: choice.particle,
+            neighbours_mean: choice.neighbours_mean,
         };
-        if let Some(max_dt) = cfg.max_dt {
-            if max_dt < info.dt {
-                info.dt = max_dt;
-                info.limit = StepLimit::MaxDt;
-                info.limiting_particle = None;
-            }
-        }
-        let first = *self.first_courant_dt.get_or_insert(courant_min);
+        let cfg = &self.config;
+        let first = *self.first_courant_dt.get_or_insert(choice.courant_min);
         let collapsed = info.dt.is_nan() || info.dt < cfg.dt_collapse_fraction * first;
         if collapsed {
             let a = info.limiting_particle.unwrap_or(0);
@@ -540,7 +471,7 @@ impl Simulation {
                 dt: info.dt,
                 first_dt: first,
                 fraction: cfg.dt_collapse_fraction,
-                particle_id: p.id.get(a).copied().unwrap_or(0),
+                particle_id: self.particles.id.get(a).copied().unwrap_or(0),
                 criterion: info.limit.name(),
                 time: self.time,
             });
@@ -549,26 +480,37 @@ impl Simulation {
     }
 }
 
-/// y = y₀ + dt r₀ (predictor) or y = y₀ + dt/2 (r₀ + r₁) (corrector).
-fn advance(p: &mut Particles, y0: &Particles, r0: &Rates, r1: Option<&Rates>, dt: f64) {
-    let rate = |a: usize| match r1 {
-        None => (r0.particle[a], dt),
-        Some(r1) => {
-            let (x, y) = (&r0.particle[a], &r1.particle[a]);
-            let mut m = *x;
-            m.dpos += y.dpos;
-            m.dvel += y.dvel;
-            m.ddensity += y.ddensity;
-            m.denergy += y.denergy;
-            m.dh += y.dh;
-            m.dstress += y.dstress;
-            m.ddamage_cbrt += y.ddamage_cbrt;
-            m.dav_alpha += y.dav_alpha;
-            m.active_flaws = y.active_flaws.max(x.active_flaws);
-            (m, 0.5 * dt)
-        }
-    };
-    let Particles { pos, vel, density, energy, h, stress, damage_cbrt, active_flaws, .. } = p;
+/// The first-order fields at the start of a step, which the correction starts from (the
+/// clamps after the prediction, the yield return, the density floor and the damage cap,
+/// must not leak into the corrected state).
+#[derive(Default)]
+struct StepStart {
+    vel: Vec<nalgebra::Vector3<f64>>,
+    density: Vec<f64>,
+    energy: Vec<f64>,
+    h: Vec<f64>,
+    stress: Vec<nalgebra::Matrix3<f64>>,
+    damage_cbrt: Vec<f64>,
+    av_alpha: Vec<f64>,
+}
+
+impl StepStart {
+    fn save(&mut self, p: &Particles) {
+        self.vel.clone_from(&p.vel);
+        self.density.clone_from(&p.density);
+        self.energy.clone_from(&p.energy);
+        self.h.clone_from(&p.h);
+        self.stress.clone_from(&p.stress);
+        self.damage_cbrt.clone_from(&p.damage_cbrt);
+        self.av_alpha.clone_from(&p.av_alpha);
+    }
+}
+
+/// The drift and prediction: x ← x + dt ẋ₀ + dt²/2 a₀, and q ← q + dt q̇₀ for every
+/// first-order field; the activated flaws become those the rates found.
+fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
+    let half_dt2 = 0.5 * dt * dt;
+    let Particles { pos, vel, density, energy, h, stress, damage_cbrt, active_flaws, av_alpha, .. } = p;
     pos.par_iter_mut()
         .zip(vel.par_iter_mut())
         .zip(density.par_iter_mut())
@@ -576,169 +518,60 @@ fn advance(p: &mut Particles, y0: &Particles, r0: &Rates, r1: Option<&Rates>, dt
         .zip(h.par_iter_mut())
         .zip(stress.par_iter_mut())
         .zip(damage_cbrt.par_iter_mut().zip(active_flaws.par_iter_mut()))
-        .enumerate()
-        .for_each(|(a, ((((((x, v), rho), u), h), s), (d, act)))| {
-            let (r, f) = rate(a);
-            *d = y0.damage_cbrt[a] + r.ddamage_cbrt * f;
+        .zip(r0.particle.par_iter())
+        .for_each(|(((((((x, v), rho), u), h), s), (d, act)), r)| {
+            *x += r.dpos * dt + r.dvel * half_dt2;
+            *v += r.dvel * dt;
+            *rho += r.ddensity * dt;
+            *u += r.denergy * dt;
+            *h += r.dh * dt;
+            *s += r.dstress * dt;
+            *d += r.ddamage_cbrt * dt;
             *act = r.active_flaws;
-            *x = y0.pos[a] + r.dpos * f;
-            *v = y0.vel[a] + r.dvel * f;
-            *rho = y0.density[a] + r.ddensity * f;
-            *u = y0.energy[a] + r.denergy * f;
-            *h = y0.h[a] + r.dh * f;
-            *s = y0.stress[a] + r.dstress * f;
         });
-    if !p.av_alpha.is_empty() {
-        p.av_alpha.par_iter_mut().enumerate().for_each(|(a, alpha)| {
-            let (r, f) = rate(a);
-            *alpha = y0.av_alpha[a] + r.dav_alpha * f;
-        });
-    }
+    av_alpha.par_iter_mut().zip(r0.particle.par_iter()).for_each(|(alpha, r)| *alpha += r.dav_alpha * dt);
 }
 
-/// The first particle (lowest index) with a non-finite evolved field, as an error.
-fn check_finite(p: &Particles, time: f64) -> Result<(), SphError> {
-    let bad = (0..p.len()).into_par_iter().find_first(|&a| {
-        !(p.pos[a].iter().all(|x| x.is_finite())
-            && p.vel[a].iter().all(|x| x.is_finite())
-            && p.density[a].is_finite()
-            && p.energy[a].is_finite()
-            && p.h[a].is_finite()
-            && p.stress[a].iter().all(|x| x.is_finite())
-            && p.damage_cbrt[a].is_finite()
-            && p.av_alpha.get(a).is_none_or(|x| x.is_finite()))
-    });
-    let Some(a) = bad else { return Ok(()) };
-    let first_bad = |v: &[f64]| v.iter().copied().find(|x| !x.is_finite());
-    let fields: [(&'static str, Option<f64>); 8] = [
-        ("position", first_bad(p.pos[a].as_slice())),
-        ("velocity", first_bad(p.vel[a].as_slice())),
-        ("density", first_bad(&[p.density[a]])),
-        ("energy", first_bad(&[p.energy[a]])),
-        ("smoothing length", first_bad(&[p.h[a]])),
-        ("stress", first_bad(p.stress[a].as_slice())),
-        ("damage", first_bad(&[p.damage_cbrt[a]])),
-        ("viscosity alpha", p.av_alpha.get(a).copied().filter(|x| !x.is_finite())),
-    ];
-    let (field, value) =
-        fields.into_iter().find_map(|(f, v)| v.map(|v| (f, v))).unwrap_or(("state", f64::NAN));
-    Err(SphError::NonFinite { particle_id: p.id[a], field, value, time })
-}
-
-fn validate(
-    p: &Particles,
-    materials: &[Material],
-    config: &RunConfig,
-    domain: &Domain,
-) -> Result<(), SphError> {
-    let n = p.len();
-    let lens = [
-        p.vel.len(),
-        p.mass.len(),
-        p.density.len(),
-        p.energy.len(),
-        p.h.len(),
-        p.stress.len(),
-        p.material.len(),
-        p.body.len(),
-        p.id.len(),
-        p.damage_cbrt.len(),
-        p.active_flaws.len(),
-    ];
-    if lens.iter().any(|&l| l != n) {
-        return Err(SphError::InvalidSetup("particle fields have different lengths".into()));
-    }
-    if let Some(&bad) = p.id.iter().find(|&&id| id as usize >= p.flaws.len()) {
-        return Err(SphError::InvalidSetup(format!(
-            "particle id {bad} has no row in the flaw table ({} rows)",
-            p.flaws.len()
-        )));
-    }
-    if let Some(a) = (0..n).find(|&a| !(0.0..=1.0).contains(&p.damage_cbrt[a])) {
-        return Err(SphError::InvalidSetup(format!(
-            "particle {}: damage must lie in [0, 1], got D^(1/3) = {}",
-            p.id[a], p.damage_cbrt[a]
-        )));
-    }
-    if materials.len() > u16::MAX as usize {
-        return Err(SphError::InvalidSetup("too many materials".into()));
-    }
-    for a in 0..n {
-        let m = p.material[a] as usize;
-        if m >= materials.len() {
-            return Err(SphError::InvalidSetup(format!(
-                "particle {} has material index {m}, but only {} materials are given",
-                p.id[a],
-                materials.len()
-            )));
-        }
-        if !(p.mass[a] > 0.0 && p.mass[a].is_finite()) {
-            return Err(SphError::InvalidSetup(format!(
-                "particle {}: mass must be positive and finite, got {}",
-                p.id[a], p.mass[a]
-            )));
-        }
-        if !(p.density[a] > 0.0 && p.density[a].is_finite()) {
-            return Err(SphError::InvalidSetup(format!(
-                "particle {}: density must be positive and finite, got {}",
-                p.id[a], p.density[a]
-            )));
-        }
-    }
-    if !(config.courant > 0.0 && config.courant <= 1.0) {
-        return Err(SphError::InvalidSetup(format!("courant must be in (0, 1], got {}", config.courant)));
-    }
-    if let Some(switch) = &config.viscosity_switch {
-        if !(config.av_alpha > 0.0 && config.av_alpha.is_finite()) {
-            return Err(SphError::InvalidSetup(format!(
-                "viscosity_switch needs av_alpha (its α_max) positive and finite, got {}",
-                config.av_alpha
-            )));
-        }
-        if !(switch.alpha_min >= 0.0 && switch.alpha_min <= config.av_alpha) {
-            return Err(SphError::InvalidSetup(format!(
-                "viscosity_switch.alpha_min must lie in [0, av_alpha = {}], got {}",
-                config.av_alpha, switch.alpha_min
-            )));
-        }
-        if !(switch.decay > 0.0 && switch.decay.is_finite()) {
-            return Err(SphError::InvalidSetup(format!(
-                "viscosity_switch.decay must be positive and finite, got {}",
-                switch.decay
-            )));
-        }
-        if p.av_alpha.len() != n {
-            return Err(SphError::InvalidSetup(format!(
-                "viscosity_switch is on, but {} of {n} particles carry an α",
-                p.av_alpha.len()
-            )));
-        }
-    } else if !p.av_alpha.is_empty() {
-        return Err(SphError::InvalidSetup(
-            "particles carry viscosity α, but viscosity_switch is off".into(),
-        ));
-    }
-    if let Some(g) = &config.self_gravity {
-        if !(g.opening_angle >= 0.0 && g.opening_angle.is_finite()) {
-            return Err(SphError::InvalidSetup(format!(
-                "self_gravity.opening_angle must be non-negative and finite, got {}",
-                g.opening_angle
-            )));
-        }
-        if !(g.gravitational_constant > 0.0 && g.gravitational_constant.is_finite()) {
-            return Err(SphError::InvalidSetup(format!(
-                "self_gravity.gravitational_constant must be positive and finite, got {}",
-                g.gravitational_constant
-            )));
-        }
-        if g.leaf_size == 0 {
-            return Err(SphError::InvalidSetup("self_gravity.leaf_size must be at least 1".into()));
-        }
-        if domain.periodic.iter().any(Option::is_some) {
-            return Err(SphError::InvalidSetup(
-                "self-gravity needs an open domain (a periodic one would need Ewald summation)".into(),
-            ));
-        }
-    }
-    check_finite(p, 0.0)
+/// The correction q ← qₙ + dt/2 (q̇₀ + q̇₁) of every first-order field from its value at the
+/// start of the step (positions are not corrected: their drift is already second order);
+/// flaws activated at either state stay activated.
+///
+/// Then the energy rate `r1` hands to the next step is made consistent with the velocity the
+/// particles now have. The pair sums conserve energy at the state they see, Σ m u̇ =
+/// −Σ m v*·a_sph, but r1 saw the predicted v*, which the correction moved by −e, e = v* −
+/// vₙ₊₁ = −dt/2 (a₁ − a₀). Used as the next step's u̇₀ unchanged, the mismatch Σ m e·a_sph
+/// makes the energy error of a step O(dt³) instead of the trapezoid's O(dt⁴) (measured: 60×
+/// the drift of two evaluations per step in `tests/conservation.rs`). Adding each
+/// particle's e·a_sph to its u̇ removes it: the total work is then that at the velocities
+/// the particles have, and the step's energy error is Heun's, dt²/8 Σ m |a₁ − a₀|². Per
+/// particle this books the O(dt²) work on the particle itself rather than on its pairs,
+/// within the scheme's local error. Gravity is left out: its force does not depend on v.
+fn correct(p: &mut Particles, y0: &StepStart, r0: &Rates, r1: &mut Rates, dt: f64) {
+    let f = 0.5 * dt;
+    let Particles { vel, density, energy, h, stress, damage_cbrt, active_flaws, av_alpha, .. } = p;
+    vel.par_iter_mut()
+        .zip(density.par_iter_mut())
+        .zip(energy.par_iter_mut())
+        .zip(h.par_iter_mut())
+        .zip(stress.par_iter_mut())
+        .zip(damage_cbrt.par_iter_mut().zip(active_flaws.par_iter_mut()))
+        .zip(r0.particle.par_iter().zip(r1.particle.par_iter_mut()))
+        .enumerate()
+        .for_each(|(a, ((((((v, rho), u), h), s), (d, act)), (x, y)))| {
+            let v1 = y0.vel[a] + (x.dvel + y.dvel) * f;
+            let e = *v - v1;
+            *v = v1;
+            *rho = y0.density[a] + (x.ddensity + y.ddensity) * f;
+            *u = y0.energy[a] + (x.denergy + y.denergy) * f;
+            *h = y0.h[a] + (x.dh + y.dh) * f;
+            *s = y0.stress[a] + (x.dstress + y.dstress) * f;
+            *d = y0.damage_cbrt[a] + (x.ddamage_cbrt + y.ddamage_cbrt) * f;
+            *act = y.active_flaws.max(x.active_flaws);
+            y.denergy += e.dot(&(y.dvel - y.dvel_gravity));
+        });
+    av_alpha
+        .par_iter_mut()
+        .zip(r0.particle.par_iter().zip(r1.particle.par_iter()))
+        .enumerate()
+        .for_each(|(a, (alpha, (x, y)))| *alpha = y0.av_alpha[a] + (x.dav_alpha + y.dav_alpha) * f);
 }

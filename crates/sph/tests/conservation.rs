@@ -58,8 +58,10 @@ const T_END: f64 = 400e-6;
 /// "Pairs"), so only rounding moves the total: sums of ~60 terms per particle, relative
 /// error ~1e-16 each, over ~1450 steps.
 const MOMENTUM_TOLERANCE: f64 = 1e-12;
-/// max |E(t) − E(0)| / E_kin(0), total = kinetic + internal. Measured 9.4e-8 (Heun's
-/// time-stepping error; the spatial scheme conserves energy exactly), held at 2.5e-7.
+/// max |E(t) − E(0)| / E_kin(0), total = kinetic + internal. Measured 1.44e-7 (the
+/// integrator's time-stepping error, Heun's dt²/8 Σ m |Δa|² per step; the spatial scheme
+/// conserves energy exactly; 9.4e-8 with two evaluations per step and 25% more steps), held
+/// at 2.5e-7.
 const ENERGY_BOUND: f64 = 2.5e-7;
 /// max |L(t) − L(0)| / |L(0)|: the brief's bound, not met (see the module notes).
 const ANGULAR_MOMENTUM_BOUND: f64 = 1e-3;
@@ -130,8 +132,7 @@ fn collide() -> Figures {
     }
     let p = spheres(&material, hi);
     // The elastic variant of basalt has no yield stress, but the rate limit on S keeps the
-    // floor PHYSICS.md gives basalt, 1e-3 Y ("Time integration"), rather than the elastic
-    // rheology's fallback of 1e-7 μ. Measured: ΔL is the same to four digits either way.
+    // stress scale of basalt, Y, rather than the elastic rheology's 0.01 μ.
     let defaults = RunConfig::default();
     let config = RunConfig {
         stress_floor: defaults.stress_floor * yield_stress / material.rheology.stress_scale().unwrap(),

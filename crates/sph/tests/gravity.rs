@@ -331,7 +331,7 @@ fn kepler(courant: f64) -> (Orbit, f64, f64) {
 
 /// Two particles follow the Kepler orbit.
 ///
-/// Heun's method is second order: after a fixed time its error is K dt^p + O(dt^(p+1)) with
+/// The integrator is second order: after a fixed time its error is K dt^p + O(dt^(p+1)) with
 /// p = 2 for the phase along the orbit, which sets the period and the drift |r(T) − r(0)|.
 /// The shape of the orbit (the periapsis distance after one orbit) is one order better, p = 3:
 /// for a rotation at rate ω the amplification factor of a step, |1 + iωdt − (ωdt)²/2| =
@@ -459,7 +459,7 @@ fn momentum_is_conserved_to_the_tree_accuracy() {
 /// With h fixed, direct summation's force is exactly −∇ of ½ Σ m Φ (the pair law is the
 /// gradient of the pair potential; PHYSICS.md's energy equation books the SPH work and the
 /// viscous heating into u), so the total moves by the integrator's error alone, which falls
-/// at Heun's second order: halving every step must divide the largest error by at least 3.
+/// at the integrator's second order: halving every step must divide the largest error by at least 3.
 /// (2² = 4 is reached only for small steps: the artificial viscosity switches on and off
 /// with the sign of v_ab·x_ab, a kink in the right-hand side, and the ratio measured on
 /// 630 particles is 3.0 from C = 0.15 to 0.075, 3.59 from 0.075 to 0.0375, the pair used

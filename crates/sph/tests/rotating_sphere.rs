@@ -93,9 +93,7 @@ fn spin_one_turn(velocity_gradient_correction: bool) -> Turn {
         *v = v.cross(x);
     }
     // The elastic variant of basalt has no yield stress, but the rate limit on S keeps the
-    // floor PHYSICS.md gives basalt, 1e-3 Y ("Time integration"), rather than the elastic
-    // rheology's fallback of 1e-7 μ (1500 times smaller). Measured: ΔL_z agrees to four
-    // digits either way, but the fallback costs 1.3× (on) and 3.7× (off) the steps.
+    // stress scale of basalt, Y, rather than the elastic rheology's 0.01 μ.
     let defaults = RunConfig::default();
     let config = RunConfig {
         velocity_gradient_correction,

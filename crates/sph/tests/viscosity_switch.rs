@@ -56,10 +56,11 @@ fn rate_follows_the_formula_in_compression_and_expansion() {
 }
 
 /// A body at rest starts at α_max and must relax as α_min + (α_max − α_min) e^(−t/τ),
-/// τ = h/(ℓ c_sig): at rest c_sig and h are constant and the source is zero. Heun's method
-/// with x = dt/τ ≤ 0.3 ℓ/(1 + 1.2 α) < 0.03 errs by x³/6 per step relative, so over the
-/// 3/x steps of 3τ by x²/2 of the remaining e^(−3) (α_max − α_min): at most 2.3e-5 of
-/// α_max − α_min; the bound is 1e-4. Over 3τ α falls 20-fold towards α_min, and the
+/// τ = h/(ℓ c_sig): at rest c_sig and h are constant and the source is zero. The integrator
+/// (the trapezoid on the rate of the predicted state, which lags by O(x²)) with
+/// x = dt/τ ≤ 0.3 ℓ/(1 + 1.2 α) < 0.03 errs by 5x³/12 per step relative (the trapezoid's
+/// x³/6 plus x³/4 from the lag), so over the 3/x steps of 3τ by 5x²/4 of the remaining
+/// e^(−3) (α_max − α_min): at most 5.6e-5 of α_max − α_min; the bound is 1e-4. Over 3τ α falls 20-fold towards α_min, and the
 /// floor is never crossed.
 #[test]
 fn at_rest_alpha_decays_exponentially_to_its_floor() {

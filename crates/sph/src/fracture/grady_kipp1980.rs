@@ -51,19 +51,13 @@ pub fn damage_cap(active: u32, flaws: u32) -> f64 {
     }
 }
 
-/// d(D^(1/3))/dt = n_act c_g / R_s with c_g = 0.4 sqrt((K + 4μ/3)/ρ) and R_s = h; zero at
-/// or above the cap.
+/// d(D^(1/3))/dt = n_act c_g / R_s with c_g = 0.4 sqrt((K + 4μ/3)/ρ) and R_s = h, until D
+/// reaches its cap. The rate is the growth's at the activated count, also at the cap: the
+/// integrator clamps D^(1/3) there after every stage ([`damage_cap`]), which integrates
+/// D^(1/3)(t) = min(D₀^(1/3) + rate t, cap) exactly for any step.
 #[inline]
-pub fn damage_growth_rate(
-    active: u32,
-    damage_cbrt: f64,
-    cap_cbrt: f64,
-    bulk_modulus: f64,
-    shear_modulus: f64,
-    density: f64,
-    h: f64,
-) -> f64 {
-    if active == 0 || damage_cbrt >= cap_cbrt {
+pub fn damage_growth_rate(active: u32, bulk_modulus: f64, shear_modulus: f64, density: f64, h: f64) -> f64 {
+    if active == 0 {
         return 0.0;
     }
     let crack_speed = CRACK_SPEED_FRACTION * ((bulk_modulus + 4.0 * shear_modulus / 3.0) / density).sqrt();
@@ -95,11 +89,11 @@ mod tests {
     }
 
     #[test]
-    fn growth_stops_at_the_cap() {
+    fn growth_rate_and_cap() {
         let cap = damage_cap(1, 8);
         assert!((cap - 0.5).abs() < 1e-15);
-        assert_eq!(damage_growth_rate(1, 0.5, cap, 1e10, 1e10, 2700.0, 0.1), 0.0);
-        let rate = damage_growth_rate(2, 0.1, cap, 1e10, 1e10, 2700.0, 0.1);
+        assert_eq!(damage_growth_rate(0, 1e10, 1e10, 2700.0, 0.1), 0.0, "no flaw, no growth");
+        let rate = damage_growth_rate(2, 1e10, 1e10, 2700.0, 0.1);
         let expected = 2.0 * 0.4 * ((1e10 + 4.0e10 / 3.0) / 2700.0f64).sqrt() / 0.1;
         assert!((rate - expected).abs() <= 1e-12 * expected);
     }

@@ -65,7 +65,7 @@ impl Rheology {
         }
     }
 
-    /// The stress scale of the rate limit on S (PHYSICS.md: floor 1e-3 Y). Elastic
+    /// The stress scale of the rate limit on S ([`crate::time_step`]: the floor is Y). Elastic
     /// materials have no Y; they use the stress of 1% shear strain, 0.01 μ, a yield-like
     /// scale (basalt's Y/μ is 0.15, ice's 0.36).
     pub fn stress_scale(&self) -> Option<f64> {
