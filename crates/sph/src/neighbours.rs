@@ -230,6 +230,41 @@ impl CellGrid {
         })
     }
 
+    /// The runs of the sorted order that the block of ±k[axis] cells around cell `c` covers,
+    /// in a fixed order (z, then y, then x), into `out`.
+    fn block_runs(&self, c: &CellCoord, k: &[i64; 3], out: &mut Vec<std::ops::Range<usize>>) {
+        out.clear();
+        let (mut zs, mut ys, mut xs) = (Vec::with_capacity(3), Vec::with_capacity(3), Vec::with_capacity(3));
+        self.axis_cells(c, k[2], 2, &mut zs);
+        self.axis_cells(c, k[1], 1, &mut ys);
+        let x_contiguous = self.periodic_cells[0].is_none();
+        if !x_contiguous {
+            self.axis_cells(c, k[0], 0, &mut xs);
+            xs.sort_unstable();
+        }
+        for &z in &zs {
+            for &y in &ys {
+                if x_contiguous {
+                    out.push(self.run((z, y, c[0] - k[0]), (z, y, c[0] + k[0])));
+                } else {
+                    out.extend(xs.iter().map(|&x| self.run((z, y, x), (z, y, x))));
+                }
+            }
+        }
+    }
+
+    /// Whether b (at `q`, as binned) is a partner of a (at `xa`, `ha`) within the grid's
+    /// reach; Some(x_ab, r_ab², h_ab) if so.
+    #[inline]
+    fn pair(&self, xa: &Vector3<f64>, ha: f64, q: &[f64; 4]) -> Option<(Vector3<f64>, f64, f64)> {
+        let xb = Vector3::new(q[0], q[1], q[2]);
+        let x_ab = if self.open { xa - xb } else { self.domain.separation(xa, &xb) };
+        let r2 = x_ab.norm_squared();
+        let h_ab = 0.5 * (ha + q[3]);
+        let support = 2.0 * h_ab * self.reach;
+        (r2 < support * support).then_some((x_ab, r2, h_ab))
+    }
+
     /// Calls `f(b, x_ab, r_ab, h_ab)` for every b ≠ a with r_ab < 2 h_ab · reach, in a fixed
     /// order, on the positions and smoothing lengths the grid was built with: the block of
     /// cells around a (by cell, then particle index), then the wide particles outside it.
@@ -239,39 +274,19 @@ impl CellGrid {
         let [x, y, z, ha] = self.sorted_entry(a);
         let xa = Vector3::new(x, y, z);
         let mut test = |b: usize, q: &[f64; 4]| {
-            let xb = Vector3::new(q[0], q[1], q[2]);
-            let x_ab = if self.open { xa - xb } else { self.domain.separation(&xa, &xb) };
-            let r2 = x_ab.norm_squared();
-            let h_ab = 0.5 * (ha + q[3]);
-            let support = 2.0 * h_ab * self.reach;
-            if r2 < support * support && b != a {
-                f(b, x_ab, r2.sqrt(), h_ab);
+            if let Some((x_ab, r2, h_ab)) = self.pair(&xa, ha, q) {
+                if b != a {
+                    f(b, x_ab, r2.sqrt(), h_ab);
+                }
             }
         };
         let k = [self.half_width(ha, 0), self.half_width(ha, 1), self.half_width(ha, 2)];
-        let (mut zs, mut ys, mut xs) = (Vec::with_capacity(3), Vec::with_capacity(3), Vec::with_capacity(3));
-        self.axis_cells(&c, k[2], 2, &mut zs);
-        self.axis_cells(&c, k[1], 1, &mut ys);
-        let x_contiguous = self.periodic_cells[0].is_none();
-        if !x_contiguous {
-            self.axis_cells(&c, k[0], 0, &mut xs);
-            xs.sort_unstable();
-        }
-        for &z in &zs {
-            for &y in &ys {
-                let mut visit = |range: std::ops::Range<usize>| {
-                    let start = range.start;
-                    for (s, q) in self.sorted[range].iter().enumerate() {
-                        test(self.order[start + s] as usize, q);
-                    }
-                };
-                if x_contiguous {
-                    visit(self.run((z, y, c[0] - k[0]), (z, y, c[0] + k[0])));
-                } else {
-                    for &x in &xs {
-                        visit(self.run((z, y, x), (z, y, x)));
-                    }
-                }
+        let mut runs = Vec::with_capacity(9);
+        self.block_runs(&c, &k, &mut runs);
+        for range in runs {
+            let start = range.start;
+            for (s, q) in self.sorted[range].iter().enumerate() {
+                test(self.order[start + s] as usize, q);
             }
         }
         for &b in &self.wide {
@@ -333,36 +348,102 @@ impl NeighbourList {
 
 impl CellGrid {
     /// Every particle's partners within the grid's reach, each row in ascending index order.
-    /// Built in parallel chunks and joined in order, so the list is the same for any thread
-    /// count. Index order, rather than the grid's, makes the order in which a pair sum meets
-    /// the partners that pass the pair rule independent of when the list was built, so that
-    /// a Verlet list kept over several steps gives the results of one built every step.
+    ///
+    /// Built cell by cell: the candidates of a cell's block (the 27 cells around it, and the
+    /// wide particles outside them) are gathered once into a contiguous buffer, and every
+    /// particle of the cell tests that buffer; a wide particle, whose block is larger, is
+    /// searched alone. Cells are taken in parallel chunks and the rows placed by particle
+    /// index, so the list is the same for any thread count. Index order, rather than the
+    /// grid's, makes the order in which a pair sum meets the partners that pass the pair rule
+    /// independent of when the list was built, so that a Verlet list kept over several steps
+    /// gives the results of one built every step.
     pub fn neighbour_list(&self) -> NeighbourList {
-        const CHUNK: usize = 512;
-        let n = self.coord_of.len();
-        let chunks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(CHUNK))
+        const CELLS_PER_CHUNK: usize = 64;
+        let n = self.order.len();
+        let mut cell_starts: Vec<usize> =
+            (0..n).filter(|&s| s == 0 || self.keys[s] != self.keys[s - 1]).collect();
+        cell_starts.push(n);
+        let cells = cell_starts.len() - 1;
+        struct Chunk {
+            /// Particle indices, in the order their rows were found.
+            particles: Vec<u32>,
+            counts: Vec<u32>,
+            indices: Vec<u32>,
+        }
+        let chunks: Vec<Chunk> = (0..cells.div_ceil(CELLS_PER_CHUNK))
             .into_par_iter()
-            .map(|c| {
-                let mut counts = Vec::with_capacity(CHUNK);
-                let mut indices = Vec::with_capacity(CHUNK * 64);
-                for a in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let before = indices.len();
-                    self.for_each_neighbour(a, |b, _, _, _| indices.push(b as u32));
-                    indices[before..].sort_unstable();
-                    counts.push((indices.len() - before) as u32);
+            .map(|chunk| {
+                let first = chunk * CELLS_PER_CHUNK;
+                let last = (first + CELLS_PER_CHUNK).min(cells);
+                let members = cell_starts[last] - cell_starts[first];
+                let mut out = Chunk {
+                    particles: Vec::with_capacity(members),
+                    counts: Vec::with_capacity(members),
+                    indices: Vec::with_capacity(members * 64),
+                };
+                let mut runs = Vec::with_capacity(9);
+                let mut block: Vec<[f64; 4]> = Vec::new();
+                let mut block_ids: Vec<u32> = Vec::new();
+                for cell in first..last {
+                    let (lo, hi) = (cell_starts[cell], cell_starts[cell + 1]);
+                    let c = self.coord_of[self.order[lo] as usize];
+                    let k = [1, 1, 1];
+                    self.block_runs(&c, &k, &mut runs);
+                    block.clear();
+                    block_ids.clear();
+                    for range in runs.iter().cloned() {
+                        block.extend_from_slice(&self.sorted[range.clone()]);
+                        block_ids.extend_from_slice(&self.order[range]);
+                    }
+                    for &b in &self.wide {
+                        if !self.in_block(&c, &k, &self.coord_of[b as usize]) {
+                            block.push(self.sorted_entry(b as usize));
+                            block_ids.push(b);
+                        }
+                    }
+                    for s in lo..hi {
+                        let a = self.order[s] as usize;
+                        let before = out.indices.len();
+                        let [x, y, z, ha] = self.sorted[s];
+                        if ha > self.h_cells {
+                            self.for_each_neighbour(a, |b, _, _, _| out.indices.push(b as u32));
+                        } else {
+                            let xa = Vector3::new(x, y, z);
+                            for (q, &b) in block.iter().zip(&block_ids) {
+                                if b as usize != a && self.pair(&xa, ha, q).is_some() {
+                                    out.indices.push(b);
+                                }
+                            }
+                        }
+                        out.indices[before..].sort_unstable();
+                        out.particles.push(a as u32);
+                        out.counts.push((out.indices.len() - before) as u32);
+                    }
                 }
-                (counts, indices)
+                out
             })
             .collect();
+        let mut counts = vec![0usize; n];
+        for c in &chunks {
+            for (&a, &k) in c.particles.iter().zip(&c.counts) {
+                counts[a as usize] = k as usize;
+            }
+        }
         let mut offsets = Vec::with_capacity(n + 1);
         offsets.push(0);
-        let total: usize = chunks.iter().map(|c| c.1.len()).sum();
-        let mut indices = Vec::with_capacity(total);
-        for (counts, idx) in chunks {
-            for k in counts {
-                offsets.push(offsets.last().copied().unwrap_or(0) + k as usize);
+        let mut total = 0;
+        for k in counts {
+            total += k;
+            offsets.push(total);
+        }
+        let mut indices = vec![0u32; total];
+        for c in &chunks {
+            let mut at = 0;
+            for (&a, &k) in c.particles.iter().zip(&c.counts) {
+                let (k, dst) = (k as usize, offsets[a as usize]);
+                indices[dst..dst + k].copy_from_slice(&c.indices[at..at + k]);
+                at += k;
             }
-            indices.extend(idx);
         }
         NeighbourList { offsets, indices }
     }
@@ -374,17 +455,7 @@ pub fn neighbour_list(
     h: &[f64],
     domain: &Domain,
 ) -> Result<NeighbourList, NeighbourError> {
-    let grid = CellGrid::new(pos, h, domain)?;
-    let rows = (0..pos.len())
-        .into_par_iter()
-        .map(|a| {
-            let mut row = Vec::new();
-            grid.for_each_neighbour(a, |b, _, _, _| row.push(b as u32));
-            row.sort_unstable();
-            row
-        })
-        .collect();
-    Ok(NeighbourList::from_rows(rows))
+    Ok(CellGrid::new(pos, h, domain)?.neighbour_list())
 }
 
 /// The O(N²) reference for tests: the same pair rule, checked for every pair.

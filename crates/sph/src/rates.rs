@@ -103,22 +103,36 @@ pub struct Context<'a> {
     pub domain: &'a Domain,
 }
 
-/// What a particle's partners read of it in the pair pass, packed in one record so that a
-/// neighbour costs two cache lines rather than one per field.
+/// What a particle's partners read of it in the pair pass, packed in one record (152 bytes)
+/// so that a neighbour costs a few cache lines rather than one per field; what the pair rule
+/// reads comes first.
 #[derive(Clone, Copy)]
 struct Partner {
-    pos: Vector3<f64>,
-    vel: Vector3<f64>,
+    pos: [f64; 3],
+    h: f64,
+    vel: [f64; 3],
     mass: f64,
     /// V = m/ρ.
     volume: f64,
     density: f64,
-    h: f64,
     signal_speed: f64,
-    sigma_over_rho2: Matrix3<f64>,
     /// Artificial-viscosity α and β (fixed, or the particle's own under the switch).
     av_alpha: f64,
     av_beta: f64,
+    /// σ/ρ², symmetric: xx, yy, zz, xy, xz, yz.
+    sigma_over_rho2: [f64; 6],
+}
+
+/// The six components of a symmetric matrix (xx, yy, zz, xy, xz, yz).
+#[inline]
+fn sym6(m: &Matrix3<f64>) -> [f64; 6] {
+    [m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(0, 2)], m[(1, 2)]]
+}
+
+/// S x for a symmetric S in [`sym6`] form.
+#[inline]
+fn sym_mul(s: &[f64; 6], x: f64, y: f64, z: f64) -> [f64; 3] {
+    [s[0] * x + s[3] * y + s[4] * z, s[3] * x + s[1] * y + s[5] * z, s[4] * x + s[5] * y + s[2] * z]
 }
 
 /// Per-particle quantities of pass 1.
@@ -248,17 +262,19 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
         .into_par_iter()
         .map(|b| {
             let (av_alpha, av_beta) = coefficients(&p.av_alpha, cfg, b);
+            let x = p.pos[b];
+            let v = p.vel[b];
             Partner {
-                pos: p.pos[b],
-                vel: p.vel[b],
+                pos: [x.x, x.y, x.z],
+                h: p.h[b],
+                vel: [v.x, v.y, v.z],
                 mass: p.mass[b],
                 volume: p.mass[b] / p.density[b],
                 density: p.density[b],
-                h: p.h[b],
                 signal_speed: one.local[b].signal_speed,
-                sigma_over_rho2: one.local[b].sigma_over_rho2,
                 av_alpha,
                 av_beta,
+                sigma_over_rho2: sym6(&one.local[b].sigma_over_rho2),
             }
         })
         .collect();
@@ -266,13 +282,17 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
         .into_par_iter()
         .map(|a| {
             let me = &partners[a];
-            let (xa, ha, va, rho_a, sa, ca) =
-                (me.pos, me.h, me.vel, me.density, me.sigma_over_rho2, me.signal_speed);
+            let (ha, rho_a, ca) = (me.h, me.density, me.signal_speed);
+            let [xa, ya, za] = me.pos;
+            let [vxa, vya, vza] = me.vel;
+            let sa = me.sigma_over_rho2;
+            let inv_ha = 1.0 / ha;
             let mut ddensity = 0.0;
-            let mut m_corr = Matrix3::zeros();
-            let mut g = Matrix3::zeros();
+            // The correction matrix M = −Σ V_b x_ab ⊗ ∇W is symmetric (∇W ∥ x_ab).
+            let mut m_corr = [0.0f64; 6];
+            let mut g = [[0.0f64; 3]; 3];
             let mut du_stress = 0.0;
-            let mut acc = Vector3::zeros();
+            let mut acc = [0.0f64; 3];
             let mut du_av = 0.0;
             let mut xsph = Vector3::zeros();
             let mut count = 0u32;
@@ -280,33 +300,51 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
             for &b in candidates.neighbours(a) {
                 let b = b as usize;
                 let nb = &partners[b];
-                let x_ab = if open { xa - nb.pos } else { domain.separation(&xa, &nb.pos) };
-                let r2 = x_ab.norm_squared();
+                let [dx, dy, dz] = if open {
+                    [xa - nb.pos[0], ya - nb.pos[1], za - nb.pos[2]]
+                } else {
+                    let d = domain.separation(&Vector3::from(me.pos), &Vector3::from(nb.pos));
+                    [d.x, d.y, d.z]
+                };
+                let r2 = dx * dx + dy * dy + dz * dz;
                 let h_ab = 0.5 * (ha + nb.h);
                 if r2 >= 4.0 * h_ab * h_ab {
                     continue;
                 }
                 let r = r2.sqrt();
-                let inv_h = 1.0 / h_ab;
-                let grad = if r > 0.0 {
+                // h_ab = h_a exactly when the two are equal (the common case of one spacing).
+                let inv_h = if nb.h == ha { inv_ha } else { 1.0 / h_ab };
+                // ∇_a W_ab = F x_ab.
+                let f = if r > 0.0 {
                     let inv_h2 = inv_h * inv_h;
-                    x_ab * (kernel.shape_derivative(r * inv_h) * inv_h2 * inv_h2 / r)
+                    kernel.shape_derivative(r * inv_h) * inv_h2 * inv_h2 / r
                 } else {
-                    Vector3::zeros()
+                    0.0
                 };
+                let (gx, gy, gz) = (dx * f, dy * f, dz * f);
                 let mb = nb.mass;
-                let v_ab = va - nb.vel;
-                let v_dot_grad = v_ab.dot(&grad);
+                let (vx, vy, vz) = (vxa - nb.vel[0], vya - nb.vel[1], vza - nb.vel[2]);
+                let v_dot_grad = vx * gx + vy * gy + vz * gz;
                 ddensity += mb * v_dot_grad;
-                let vgrad = grad * nb.volume;
-                m_corr -= x_ab * vgrad.transpose();
-                g -= v_ab * vgrad.transpose();
+                let (wx, wy, wz) = (gx * nb.volume, gy * nb.volume, gz * nb.volume);
+                m_corr[0] -= dx * wx;
+                m_corr[1] -= dy * wy;
+                m_corr[2] -= dz * wz;
+                m_corr[3] -= dx * wy;
+                m_corr[4] -= dx * wz;
+                m_corr[5] -= dy * wz;
+                for (row, v) in g.iter_mut().zip([vx, vy, vz]) {
+                    row[0] -= v * wx;
+                    row[1] -= v * wy;
+                    row[2] -= v * wz;
+                }
                 // (σ_a/ρ_a²)·∇W serves both momentum and, conjugately, energy:
                 // (1/ρ_a²) σ_a : Σ m_b (v_b − v_a) ⊗ ∇W = −Σ m_b v_ab · (σ_a/ρ_a²)∇W.
-                let sa_grad = sa * grad;
-                du_stress -= mb * v_ab.dot(&sa_grad);
-                let mut force = sa_grad + nb.sigma_over_rho2 * grad;
-                let v_dot_x = v_ab.dot(&x_ab);
+                let sa_grad = sym_mul(&sa, gx, gy, gz);
+                du_stress -= mb * (vx * sa_grad[0] + vy * sa_grad[1] + vz * sa_grad[2]);
+                let sb_grad = sym_mul(&nb.sigma_over_rho2, gx, gy, gz);
+                let mut force = [sa_grad[0] + sb_grad[0], sa_grad[1] + sb_grad[1], sa_grad[2] + sb_grad[2]];
+                let v_dot_x = vx * dx + vy * dy + vz * dz;
                 if v_dot_x < 0.0 {
                     let rho_mean = 0.5 * (rho_a + nb.density);
                     let alpha = 0.5 * (me.av_alpha + nb.av_alpha);
@@ -314,20 +352,34 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
                     let (pi, av_mu) =
                         pi_ab(v_dot_x, r, h_ab, 0.5 * (ca + nb.signal_speed), rho_mean, alpha, beta);
                     max_av_mu = max_av_mu.max(av_mu.abs());
-                    force -= grad * pi;
+                    force[0] -= gx * pi;
+                    force[1] -= gy * pi;
+                    force[2] -= gz * pi;
                     du_av += 0.5 * mb * pi * v_dot_grad;
                 }
                 if let (Some((cfg_as, w_dx)), Some(rs)) = (art, one.art_stress.as_ref()) {
-                    let f = kernel.shape(r * inv_h) / w_dx;
-                    force += (rs[a] + rs[b]) * grad * f.powi(cfg_as.exponent);
+                    let fw = kernel.shape(r * inv_h) / w_dx;
+                    let extra = (rs[a] + rs[b]) * Vector3::new(gx, gy, gz) * fw.powi(cfg_as.exponent);
+                    force[0] += extra.x;
+                    force[1] += extra.y;
+                    force[2] += extra.z;
                 }
-                acc += force * mb;
+                acc[0] += force[0] * mb;
+                acc[1] += force[1] * mb;
+                acc[2] += force[2] * mb;
                 if xsph_eps.is_some() {
                     let rho_mean = 0.5 * (rho_a + nb.density);
-                    xsph -= v_ab * (mb / rho_mean * kernel.w(r, h_ab));
+                    xsph -= Vector3::new(vx, vy, vz) * (mb / rho_mean * kernel.w(r, h_ab));
                 }
                 count += 1;
             }
+            let m_corr = Matrix3::new(
+                m_corr[0], m_corr[3], m_corr[4], m_corr[3], m_corr[1], m_corr[5], m_corr[4], m_corr[5],
+                m_corr[2],
+            );
+            let g = Matrix3::from_fn(|i, j| g[i][j]);
+            let acc = Vector3::from(acc);
+            let va = Vector3::from(me.vel);
             let mut corrected = false;
             let mut grad_v = g;
             if cfg.velocity_gradient_correction && count as usize >= cfg.min_neighbours {
