@@ -4,7 +4,6 @@
 use anyhow::{bail, Context};
 use clap::Args;
 use serde_json::json;
-use sph::eos::Eos;
 
 #[derive(Args, Debug)]
 pub struct EosArgs {
@@ -35,10 +34,7 @@ pub fn run(args: &EosArgs) -> anyhow::Result<serde_json::Value> {
     }
     let material = impact::materials::load(&args.material).context("--material")?;
     let state = material.eos.pressure_sound_speed_from_density_energy(args.density, args.energy);
-    let region = match &material.eos {
-        Eos::Tillotson(t) => serde_json::to_value(t.region(args.density, args.energy))?,
-        Eos::Murnaghan(_) | Eos::IdealGas(_) => serde_json::Value::Null,
-    };
+    let region = material.eos.region(args.density, args.energy);
     // JSON has no NaN or infinity (serde_json would print null): say so instead.
     if !(state.pressure.is_finite() && state.sound_speed.is_finite()) {
         bail!(

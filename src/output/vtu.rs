@@ -3,6 +3,7 @@
 //! `.pvd` collection that gives ParaView the times.
 
 use base64::Engine;
+use sph::particles::FieldValues;
 use sph::{Particles, Simulation};
 use std::fmt::Write as _;
 use std::io::Write;
@@ -28,7 +29,9 @@ fn i64s(values: impl Iterator<Item = i64>) -> Vec<u8> {
     values.flat_map(i64::to_le_bytes).collect()
 }
 
-/// Writes the current state of `sim` to `path`, with the damage-reduced pressure `pressure`.
+/// Writes the current state of `sim` to `path`: every particle field ([`Particles::fields`],
+/// under its own name but for the few renamed here; D itself rather than D^(1/3)), and the
+/// damage-reduced pressure `pressure`.
 pub fn write_snapshot(path: &Path, sim: &Simulation, pressure: &[f64]) -> std::io::Result<()> {
     let p: &Particles = sim.particles();
     let n = p.len();
@@ -44,20 +47,39 @@ pub fn write_snapshot(path: &Path, sim: &Simulation, pressure: &[f64]) -> std::i
     data_array(&mut xml, "offsets", "Int64", 1, &i64s(1..=n as i64));
     data_array(&mut xml, "types", "UInt8", 1, &vec![1u8; n]);
     xml.push_str("</Cells>\n<PointData Scalars=\"damage\" Vectors=\"velocity\">\n");
-    data_array(&mut xml, "velocity", "Float64", 3, &f64s(p.vel.iter().flat_map(|x| x.iter().copied())));
-    data_array(&mut xml, "density", "Float64", 1, &f64s(p.density.iter().copied()));
     data_array(&mut xml, "pressure", "Float64", 1, &f64s(pressure.iter().copied()));
-    data_array(&mut xml, "energy", "Float64", 1, &f64s(p.energy.iter().copied()));
-    data_array(&mut xml, "stress", "Float64", 9, &f64s(p.stress.iter().flat_map(|s| s.iter().copied())));
-    data_array(&mut xml, "damage", "Float64", 1, &f64s(p.damage_cbrt.iter().map(|d| d.powi(3))));
-    data_array(&mut xml, "smoothing_length", "Float64", 1, &f64s(p.h.iter().copied()));
-    data_array(&mut xml, "mass", "Float64", 1, &f64s(p.mass.iter().copied()));
-    data_array(&mut xml, "material", "Int64", 1, &i64s(p.material.iter().map(|&m| m as i64)));
-    data_array(&mut xml, "body", "Int64", 1, &i64s(p.body.iter().map(|&b| b as i64)));
-    data_array(&mut xml, "id", "Int64", 1, &i64s(p.id.iter().map(|&i| i as i64)));
-    data_array(&mut xml, "active_flaws", "Int64", 1, &i64s(p.active_flaws.iter().map(|&a| a as i64)));
-    if !p.av_alpha.is_empty() {
-        data_array(&mut xml, "viscosity_alpha", "Float64", 1, &f64s(p.av_alpha.iter().copied()));
+    for field in p.fields() {
+        if field.values.is_empty() {
+            continue;
+        }
+        let name = match field.name {
+            // The points themselves.
+            "pos" => continue,
+            // D itself, which is what a picture shows.
+            "damage_cbrt" => {
+                data_array(&mut xml, "damage", "Float64", 1, &f64s(p.damage_cbrt.iter().map(|d| d.powi(3))));
+                continue;
+            }
+            "vel" => "velocity",
+            "h" => "smoothing_length",
+            "av_alpha" => "viscosity_alpha",
+            name => name,
+        };
+        match field.values {
+            FieldValues::Scalar(v) => data_array(&mut xml, name, "Float64", 1, &f64s(v.iter().copied())),
+            FieldValues::Vector(v) => {
+                data_array(&mut xml, name, "Float64", 3, &f64s(v.iter().flat_map(|x| x.iter().copied())))
+            }
+            FieldValues::Tensor(v) => {
+                data_array(&mut xml, name, "Float64", 9, &f64s(v.iter().flat_map(|x| x.iter().copied())))
+            }
+            FieldValues::Count(v) => {
+                data_array(&mut xml, name, "Int64", 1, &i64s(v.iter().map(|&x| x as i64)))
+            }
+            FieldValues::Index(v) => {
+                data_array(&mut xml, name, "Int64", 1, &i64s(v.iter().map(|&x| x as i64)))
+            }
+        }
     }
     xml.push_str("</PointData>\n</Piece>\n</UnstructuredGrid>\n</VTKFile>\n");
     std::fs::File::create(path)?.write_all(xml.as_bytes())

@@ -105,7 +105,6 @@ use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
-use sph::eos::Eos;
 use sph::fracture::{seed_flaws, FlawTable};
 use sph::{Domain, Fracture, Material, ParticleInit, Particles, Rheology, RunConfig};
 use std::path::Path;
@@ -722,22 +721,20 @@ impl Builder<'_> {
         }) {
             return Ok(i as u16);
         }
-        let mut material = load_with_weibull(name, weibull.as_deref()).map_err(|error| {
-            ScenarioError::Material { origin: self.origin.to_string(), field, error: Box::new(error) }
-        })?;
+        let mut material =
+            load_with_weibull(name, weibull.as_deref()).map_err(|error| ScenarioError::Material {
+                origin: self.origin.to_string(),
+                field: field.clone(),
+                error: Box::new(error),
+            })?;
         if strengthless {
             material.rheology = Rheology::Fluid;
             material.fracture = Fracture::None;
             // No tension: a fluid's yield stress, zero, is its tension floor (module docs).
-            if let Eos::Tillotson(t) = &mut material.eos {
-                t.tension_floor = Some(0.0);
-            }
+            material.eos =
+                material.eos.without_tension().map_err(|e| self.bad(field, format!("strengthless: {e}")))?;
         }
-        match &mut material.eos {
-            Eos::Tillotson(t) => t.rho0 *= density_scale,
-            Eos::Murnaghan(m) => m.rho0 *= density_scale,
-            Eos::IdealGas(_) => {}
-        }
+        material.eos.scale_density(density_scale);
         materials.push(RunMaterial {
             name: name.to_string(),
             weibull,

@@ -49,7 +49,6 @@ use crate::fragments::{
 };
 use crate::scenario::InitialConditions;
 use serde::{Deserialize, Serialize};
-use sph::eos::Eos;
 use sph::{Material, Particles};
 use thiserror::Error;
 
@@ -96,10 +95,7 @@ pub struct WaterMaterial {
 
 impl WaterMaterial {
     pub fn new(material: u16, m: &Material) -> Self {
-        let vaporisation = match &m.eos {
-            Eos::Tillotson(t) => Some(Vaporisation { u_iv: t.u_iv, u_cv: t.u_cv }),
-            _ => None,
-        };
+        let vaporisation = m.eos.vaporisation_energies().map(|(u_iv, u_cv)| Vaporisation { u_iv, u_cv });
         Self { material, vaporisation }
     }
 }

@@ -1,7 +1,7 @@
 //! A material: an equation of state, a rheology and a fracture model, composed (the OpenSPH
 //! habit), with the null fracture model for materials that do not break.
 
-use crate::eos::{Eos, IdealGas, Murnaghan, Tillotson};
+use crate::eos::{Eos, IdealGas, Murnaghan, Tabulated, Tillotson};
 use crate::fracture::Fracture;
 use crate::rheology::Rheology;
 use serde::{Deserialize, Serialize};
@@ -41,6 +41,13 @@ pub enum MaterialError {
     /// The cut-off applies below ρ_limit ρ0 in expansion, so ρ_limit is a fraction of ρ0.
     #[error("eos.rho_limit: must lie strictly between 0 and 1 (got {value})")]
     RhoLimitOutOfRange { value: f64 },
+    /// A table's axis must be ascending to be searched, and two nodes make one cell.
+    #[error("{field}: must hold at least two finite values in strictly ascending order")]
+    BadAxis { field: &'static str },
+    #[error(
+        "eos.pressure: must hold {rows} rows (one per density) of {columns} finite values (one per energy)"
+    )]
+    BadTable { rows: usize, columns: usize },
     /// Fracture works on the strain σ/E, which a gas or a fluid does not have.
     #[error(
         "fracture: grady_kipp needs a solid (an EOS with a bulk modulus and a rheology with a shear modulus)"
@@ -58,6 +65,8 @@ impl MaterialError {
             MaterialError::GammaNotAboveOne { .. } => "eos.gamma",
             MaterialError::RhoLimitOutOfRange { .. } => "eos.rho_limit",
             MaterialError::FractureNeedsSolid => "fracture",
+            MaterialError::BadAxis { field } => field,
+            MaterialError::BadTable { .. } => "eos.pressure",
         }
     }
 }
@@ -90,6 +99,7 @@ impl Material {
             Eos::Tillotson(t) => validate_tillotson(t)?,
             Eos::Murnaghan(m) => validate_murnaghan(m)?,
             Eos::IdealGas(g) => validate_ideal_gas(g)?,
+            Eos::Tabulated(t) => validate_tabulated(t)?,
         }
         validate_rheology(&self.rheology)?;
         validate_fracture(self)
@@ -134,6 +144,27 @@ fn validate_tillotson(t: &Tillotson) -> Result<(), MaterialError> {
         if !(limit > 0.0 && limit < 1.0) {
             return Err(MaterialError::RhoLimitOutOfRange { value: limit });
         }
+    }
+    if let Some(p_min) = t.tension_floor {
+        non_negative("eos.tension_floor", p_min)?;
+    }
+    Ok(())
+}
+
+/// A table needs two strictly ascending axes and a finite pressure at every node.
+fn validate_tabulated(t: &Tabulated) -> Result<(), MaterialError> {
+    for (field, axis) in [("eos.density", &t.density), ("eos.energy", &t.energy)] {
+        if axis.len() < 2 || axis.iter().any(|x| !x.is_finite()) || axis.windows(2).any(|w| w[1] <= w[0]) {
+            return Err(MaterialError::BadAxis { field });
+        }
+    }
+    if t.pressure.len() != t.density.len()
+        || t.pressure.iter().any(|row| row.len() != t.energy.len() || row.iter().any(|p| !p.is_finite()))
+    {
+        return Err(MaterialError::BadTable { rows: t.density.len(), columns: t.energy.len() });
+    }
+    if let Some(rho0) = t.rho0 {
+        positive("eos.rho0", rho0)?;
     }
     if let Some(p_min) = t.tension_floor {
         non_negative("eos.tension_floor", p_min)?;

@@ -3,46 +3,176 @@
 //! Each material is a contiguous range once a [`crate::Simulation`] owns the particles;
 //! inside a range, particles are in cell order. `id` keeps each particle's identity across
 //! that reordering.
+//!
+//! The per-particle fields are declared once, in [`particle_fields!`]'s invocation below,
+//! which generates the struct, [`Particles::push`]'s defaults, [`Particles::permute`] and
+//! [`Particles::fields`] (what checks, snapshots and tests iterate over); the checkpoint is the
+//! struct's serde form. A new field is one line there.
 
 use crate::fracture::FlawTable;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// The evolved and identifying fields of every particle.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Particles {
-    /// Position x (m).
-    pub pos: Vec<Vector3<f64>>,
-    /// Velocity v (m/s).
-    pub vel: Vec<Vector3<f64>>,
-    /// Mass m (kg).
-    pub mass: Vec<f64>,
-    /// Density ρ (kg/m³), integrated by the continuity equation.
-    pub density: Vec<f64>,
-    /// Specific internal energy u (J/kg); includes the shear elastic energy.
-    pub energy: Vec<f64>,
-    /// Smoothing length h (m), half the kernel support.
-    pub h: Vec<f64>,
-    /// Deviatoric stress S (Pa), symmetric and traceless.
-    pub stress: Vec<Matrix3<f64>>,
-    /// D^(1/3), the cube root of the scalar damage D ∈ [0, 1] (integrated in this form, as
-    /// Benz & Asphaug 1995 do, so that growth is linear in time).
-    pub damage_cbrt: Vec<f64>,
-    /// Each particle's artificial-viscosity α under the viscosity switch
-    /// ([`crate::config::ViscositySwitch`]); empty when the switch is off (α is then the
-    /// run's fixed value). A run with the switch fills it with α_max where it is empty.
-    pub av_alpha: Vec<f64>,
-    /// Number of activated flaws (never decreases).
-    pub active_flaws: Vec<u32>,
-    /// Every particle's flaws, by id (so reordering leaves the table alone). Empty means no
-    /// particle has flaws.
-    pub flaws: FlawTable,
-    /// Index into the run's material list.
-    pub material: Vec<u16>,
-    /// Which body the particle belongs to (target, projectile, …).
-    pub body: Vec<u32>,
-    /// Stable identity, unchanged by reordering.
-    pub id: Vec<u32>,
+/// A read-only view of one per-particle field.
+#[derive(Clone, Copy, Debug)]
+pub enum FieldValues<'a> {
+    Scalar(&'a [f64]),
+    Vector(&'a [Vector3<f64>]),
+    Tensor(&'a [Matrix3<f64>]),
+    Count(&'a [u32]),
+    Index(&'a [u16]),
+}
+
+impl FieldValues<'_> {
+    pub fn len(&self) -> usize {
+        match self {
+            FieldValues::Scalar(v) => v.len(),
+            FieldValues::Vector(v) => v.len(),
+            FieldValues::Tensor(v) => v.len(),
+            FieldValues::Count(v) => v.len(),
+            FieldValues::Index(v) => v.len(),
+        }
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// One per-particle field: its name (as in the struct), whether it may be empty (a field that
+/// only some runs carry), and its values.
+#[derive(Clone, Copy, Debug)]
+pub struct Field<'a> {
+    pub name: &'static str,
+    pub optional: bool,
+    pub values: FieldValues<'a>,
+}
+
+/// The per-field element types, as [`FieldValues`] views.
+trait AsFieldValues {
+    fn field_values(v: &[Self]) -> FieldValues<'_>
+    where
+        Self: Sized;
+}
+
+impl AsFieldValues for f64 {
+    fn field_values(v: &[f64]) -> FieldValues<'_> {
+        FieldValues::Scalar(v)
+    }
+}
+
+impl AsFieldValues for Vector3<f64> {
+    fn field_values(v: &[Self]) -> FieldValues<'_> {
+        FieldValues::Vector(v)
+    }
+}
+
+impl AsFieldValues for Matrix3<f64> {
+    fn field_values(v: &[Self]) -> FieldValues<'_> {
+        FieldValues::Tensor(v)
+    }
+}
+
+impl AsFieldValues for u32 {
+    fn field_values(v: &[u32]) -> FieldValues<'_> {
+        FieldValues::Count(v)
+    }
+}
+
+impl AsFieldValues for u16 {
+    fn field_values(v: &[u16]) -> FieldValues<'_> {
+        FieldValues::Index(v)
+    }
+}
+
+/// Declares the per-particle fields: `name: type = value pushed` for fields every particle
+/// carries (the value may read the [`ParticleInit`] and the new index, named in `push`), and
+/// `name: type, optional` for fields a run carries for all particles or none.
+macro_rules! particle_fields {
+    (
+        push($p:ident, $index:ident);
+        required { $( $(#[doc = $rdoc:literal])* $rname:ident : $rty:ty = $rinit:expr ; )* }
+        optional { $( $(#[doc = $odoc:literal])* $oname:ident : $oty:ty ; )* }
+    ) => {
+        /// The evolved and identifying fields of every particle.
+        #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+        pub struct Particles {
+            $( $(#[doc = $rdoc])* pub $rname: Vec<$rty>, )*
+            $( $(#[doc = $odoc])* pub $oname: Vec<$oty>, )*
+            /// Every particle's flaws, by id (so reordering leaves the table alone). Empty means
+            /// no particle has flaws.
+            pub flaws: FlawTable,
+        }
+
+        impl Particles {
+            /// Appends one unstressed particle; its id is its index at insertion. Optional
+            /// fields are left alone (a set that carries one fills it itself).
+            pub fn push(&mut self, $p: ParticleInit) {
+                let $index = self.pos.len();
+                $( {
+                    let value: $rty = $rinit;
+                    self.$rname.push(value);
+                } )*
+            }
+
+            /// Reorders every per-particle field by `order` (new index i takes old index
+            /// order[i]); an empty optional field stays empty.
+            pub fn permute(&mut self, order: &[usize]) {
+                fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+                    if !v.is_empty() {
+                        *v = order.iter().map(|&i| v[i]).collect();
+                    }
+                }
+                $( apply(&mut self.$rname, order); )*
+                $( apply(&mut self.$oname, order); )*
+            }
+
+            /// Every per-particle field, in declaration order.
+            pub fn fields(&self) -> Vec<Field<'_>> {
+                vec![
+                    $( Field { name: stringify!($rname), optional: false, values: <$rty as AsFieldValues>::field_values(&self.$rname) }, )*
+                    $( Field { name: stringify!($oname), optional: true, values: <$oty as AsFieldValues>::field_values(&self.$oname) }, )*
+                ]
+            }
+        }
+    };
+}
+
+particle_fields! {
+    push(p, index);
+    required {
+        /// Position x (m).
+        pos: Vector3<f64> = p.pos;
+        /// Velocity v (m/s).
+        vel: Vector3<f64> = p.vel;
+        /// Mass m (kg).
+        mass: f64 = p.mass;
+        /// Density ρ (kg/m³), integrated by the continuity equation.
+        density: f64 = p.density;
+        /// Specific internal energy u (J/kg); includes the shear elastic energy.
+        energy: f64 = p.energy;
+        /// Smoothing length h (m), half the kernel support.
+        h: f64 = p.h;
+        /// Deviatoric stress S (Pa), symmetric and traceless.
+        stress: Matrix3<f64> = Matrix3::zeros();
+        /// D^(1/3), the cube root of the scalar damage D ∈ [0, 1] (integrated in this form, as
+        /// Benz & Asphaug 1995 do, so that growth is linear in time).
+        damage_cbrt: f64 = 0.0;
+        /// Number of activated flaws (never decreases).
+        active_flaws: u32 = 0;
+        /// Index into the run's material list.
+        material: u16 = p.material;
+        /// Which body the particle belongs to (target, projectile, …).
+        body: u32 = p.body;
+        /// Stable identity, unchanged by reordering.
+        id: u32 = index as u32;
+    }
+    optional {
+        /// Each particle's artificial-viscosity α under the viscosity switch
+        /// ([`crate::config::ViscositySwitch`]); empty when the switch is off (α is then the
+        /// run's fixed value). A run with the switch fills it with α_max where it is empty.
+        av_alpha: f64;
+    }
 }
 
 /// One particle's values, for building particle sets.
@@ -65,43 +195,5 @@ impl Particles {
 
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
-    }
-
-    /// Appends one unstressed particle; its id is its index at insertion.
-    pub fn push(&mut self, p: ParticleInit) {
-        self.id.push(self.pos.len() as u32);
-        self.pos.push(p.pos);
-        self.vel.push(p.vel);
-        self.mass.push(p.mass);
-        self.density.push(p.density);
-        self.energy.push(p.energy);
-        self.h.push(p.h);
-        self.stress.push(Matrix3::zeros());
-        self.damage_cbrt.push(0.0);
-        self.active_flaws.push(0);
-        self.material.push(p.material);
-        self.body.push(p.body);
-    }
-
-    /// Reorders every field by `order` (new index i takes old index order[i]).
-    pub fn permute(&mut self, order: &[usize]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            *v = order.iter().map(|&i| v[i]).collect();
-        }
-        apply(&mut self.pos, order);
-        apply(&mut self.vel, order);
-        apply(&mut self.mass, order);
-        apply(&mut self.density, order);
-        apply(&mut self.energy, order);
-        apply(&mut self.h, order);
-        apply(&mut self.stress, order);
-        apply(&mut self.damage_cbrt, order);
-        apply(&mut self.active_flaws, order);
-        if !self.av_alpha.is_empty() {
-            apply(&mut self.av_alpha, order);
-        }
-        apply(&mut self.material, order);
-        apply(&mut self.body, order);
-        apply(&mut self.id, order);
     }
 }

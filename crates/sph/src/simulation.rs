@@ -313,7 +313,10 @@ impl Simulation {
             d <= h_min * (1.0 + self.config.neighbour_skin - g)
         });
         if !holds {
+            // The old list goes before the new one is built, so that the two never coexist.
+            self.list = None;
             let list = self.candidates()?;
+            let p = &self.particles;
             self.list = Some(VerletList { list, pos: p.pos.clone(), h: p.h.clone() });
         }
         Ok(())

@@ -45,21 +45,12 @@ pub(crate) fn validate(
     domain: &Domain,
 ) -> Result<(), SphError> {
     let n = p.len();
-    let lens = [
-        p.vel.len(),
-        p.mass.len(),
-        p.density.len(),
-        p.energy.len(),
-        p.h.len(),
-        p.stress.len(),
-        p.material.len(),
-        p.body.len(),
-        p.id.len(),
-        p.damage_cbrt.len(),
-        p.active_flaws.len(),
-    ];
-    if lens.iter().any(|&l| l != n) {
-        return Err(SphError::InvalidSetup("particle fields have different lengths".into()));
+    if let Some(f) = p.fields().iter().find(|f| !f.optional && f.values.len() != n) {
+        return Err(SphError::InvalidSetup(format!(
+            "particle field {} has {} entries for {n} particles",
+            f.name,
+            f.values.len()
+        )));
     }
     if let Some(&bad) = p.id.iter().find(|&&id| id as usize >= p.flaws.len()) {
         return Err(SphError::InvalidSetup(format!(
