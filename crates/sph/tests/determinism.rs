@@ -15,17 +15,9 @@ fn collide(threads: usize) -> (Vec<u64>, f64) {
 fn collide_with(threads: usize, neighbour_skin: f64, reorder_interval: u64) -> (Vec<u64>, f64) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let basalt = common::basalt();
-        let ice = common::ice();
-        let mut p = Particles::default();
-        common::sphere(&mut p, Vector3::zeros(), 0.5, 0.1, &basalt, 0);
-        let n0 = p.len();
-        common::sphere(&mut p, Vector3::new(0.75, 0.3, 0.0), 0.25, 0.1, &ice, 1);
-        for v in p.vel.iter_mut().skip(n0) {
-            *v = Vector3::new(-300.0, 0.0, 0.0);
-        }
+        let (p, materials) = common::basalt_ball_and_ice_bullet(Vector3::new(0.75, 0.3, 0.0), 300.0);
         let config = RunConfig { reorder_interval, neighbour_skin, ..RunConfig::default() };
-        let mut sim = Simulation::new(p, vec![basalt, ice], config, Domain::open()).unwrap();
+        let mut sim = Simulation::new(p, materials, config, Domain::open()).unwrap();
         for _ in 0..30 {
             sim.step(f64::INFINITY).unwrap();
         }

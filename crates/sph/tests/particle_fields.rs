@@ -1,4 +1,4 @@
-//! Every declared particle field ([`Particles::fields`]) is carried through a reordering, a
+//! Every declared particle field (`Particles::fields`) is carried through a reordering, a
 //! checkpoint and a resume. The fields are declared once, so these checks cover a field added
 //! later without being edited: a field that `permute` forgot, or that the checkpoint dropped,
 //! fails here by name.
@@ -7,7 +7,7 @@ mod common;
 
 use nalgebra::Vector3;
 use sph::particles::{Field, FieldValues};
-use sph::{Checkpoint, Domain, Particles, RunConfig, Simulation, ViscositySwitch};
+use sph::{Checkpoint, Domain, RunConfig, Simulation, ViscositySwitch};
 
 /// The bits of element `i` of a field.
 fn bits(values: &FieldValues, i: usize) -> Vec<u64> {
@@ -29,17 +29,9 @@ fn find<'a>(fields: &'a [Field<'a>], name: &str) -> &'a Field<'a> {
 fn colliding(threads: usize) -> Simulation {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
     pool.install(|| {
-        let basalt = common::basalt();
-        let ice = common::ice();
-        let mut p = Particles::default();
-        common::sphere(&mut p, Vector3::zeros(), 0.5, 0.1, &basalt, 0);
-        let n0 = p.len();
-        common::sphere(&mut p, Vector3::new(0.72, 0.2, 0.0), 0.25, 0.1, &ice, 1);
-        for v in p.vel.iter_mut().skip(n0) {
-            *v = Vector3::new(-800.0, 0.0, 0.0);
-        }
+        let (p, materials) = common::basalt_ball_and_ice_bullet(Vector3::new(0.72, 0.2, 0.0), 800.0);
         let config = RunConfig { viscosity_switch: Some(ViscositySwitch::default()), ..RunConfig::default() };
-        let mut sim = Simulation::new(p, vec![basalt, ice], config, Domain::open()).unwrap();
+        let mut sim = Simulation::new(p, materials, config, Domain::open()).unwrap();
         for _ in 0..25 {
             sim.step(f64::INFINITY).unwrap();
         }

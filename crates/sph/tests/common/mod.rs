@@ -53,3 +53,21 @@ pub fn sphere(
         },
     );
 }
+
+/// Two bodies of two materials about to collide: a basalt sphere (R = 0.5 m) at the origin and
+/// an ice sphere (R = 0.25 m) centred at `centre`, flying along −x at `speed` (m/s), both on
+/// the Δx = 0.1 m lattice.
+pub fn basalt_ball_and_ice_bullet(
+    centre: nalgebra::Vector3<f64>,
+    speed: f64,
+) -> (sph::Particles, Vec<Material>) {
+    let (basalt, ice) = (basalt(), ice());
+    let mut p = sph::Particles::default();
+    sphere(&mut p, nalgebra::Vector3::zeros(), 0.5, 0.1, &basalt, 0);
+    let n0 = p.len();
+    sphere(&mut p, centre, 0.25, 0.1, &ice, 1);
+    for v in p.vel.iter_mut().skip(n0) {
+        *v = nalgebra::Vector3::new(-speed, 0.0, 0.0);
+    }
+    (p, vec![basalt, ice])
+}
