@@ -13,6 +13,14 @@ use crate::fracture::FlawTable;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
+/// Reorders one per-particle vector by `order` (new index i takes old index order[i]); an
+/// empty one (a field the run does not carry) stays empty.
+pub(crate) fn permute_field<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
+    if !v.is_empty() {
+        *v = order.iter().map(|&i| v[i]).collect();
+    }
+}
+
 /// A read-only view of one per-particle field.
 #[derive(Clone, Copy, Debug)]
 pub enum FieldValues<'a> {
@@ -118,13 +126,8 @@ macro_rules! particle_fields {
             /// Reorders every per-particle field by `order` (new index i takes old index
             /// order[i]); an empty optional field stays empty.
             pub fn permute(&mut self, order: &[usize]) {
-                fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-                    if !v.is_empty() {
-                        *v = order.iter().map(|&i| v[i]).collect();
-                    }
-                }
-                $( apply(&mut self.$rname, order); )*
-                $( apply(&mut self.$oname, order); )*
+                $( permute_field(&mut self.$rname, order); )*
+                $( permute_field(&mut self.$oname, order); )*
             }
 
             /// Every per-particle field, in declaration order.

@@ -26,7 +26,7 @@ use crate::fracture::{
 use crate::gravity::{self, Sources};
 use crate::material::Material;
 use crate::neighbours::NeighbourList;
-use crate::particles::Particles;
+use crate::particles::{permute_field, Particles};
 use crate::rheology::hooke_jaumann::stress_rate;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -83,15 +83,10 @@ pub struct Rates {
 impl Rates {
     /// Reorders every per-particle entry as [`Particles::permute`] does.
     pub fn permute(&mut self, order: &[usize]) {
-        fn apply<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-            if !v.is_empty() {
-                *v = order.iter().map(|&i| v[i]).collect();
-            }
-        }
-        apply(&mut self.particle, order);
-        apply(&mut self.pressure, order);
-        apply(&mut self.sound_speed, order);
-        apply(&mut self.gravitational_potential, order);
+        permute_field(&mut self.particle, order);
+        permute_field(&mut self.pressure, order);
+        permute_field(&mut self.sound_speed, order);
+        permute_field(&mut self.gravitational_potential, order);
     }
 }
 
