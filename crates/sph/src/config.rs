@@ -86,8 +86,8 @@ pub struct SelfGravity {
     /// Opening angle θ of the tree: a cell of side s whose centre of mass lies farther than
     /// s/θ + δ (δ the offset of the centre of mass from the cell's centre; Barnes 1994) is
     /// taken as one multipole (and only beyond the softening range of all its particles);
-    /// 0.5 (PHYSICS.md), where the rms force error with quadrupoles is ~6e-4 and its 99th
-    /// percentile ~2e-3 (`tests/gravity.rs`). Smaller is more accurate and slower; 0 opens
+    /// 0.5 (PHYSICS.md), where the rms force error with quadrupoles is ~2e-4 and its 99th
+    /// percentile ~7e-4 (`tests/gravity.rs`). Smaller is more accurate and slower; 0 opens
     /// every cell (direct summation through the tree).
     pub opening_angle: f64,
     /// The Newtonian constant of gravitation G (m³ kg⁻¹ s⁻²); 6.674 30 × 10⁻¹¹, the CODATA
@@ -96,9 +96,9 @@ pub struct SelfGravity {
     /// Tree or direct summation.
     pub summation: Summation,
     /// The most particles a tree leaf holds; 16. Leaves are summed particle by particle;
-    /// smaller leaves mean deeper trees and longer walks, larger ones more pair terms (16
-    /// and 32 were the fastest of 4–64 at 10k and 100k particles, 20% ahead of 8). The
-    /// result depends on it only within the tree's error.
+    /// smaller leaves mean deeper trees and longer walks, larger ones more pair terms (with
+    /// the group walk 8 and 16 were within noise of each other, 4 and 32 slower, on a
+    /// 16k-particle encounter). The result depends on it only within the tree's error.
     pub leaf_size: usize,
 }
 

@@ -111,10 +111,12 @@ fn tree_field(set: &Set, theta: f64) -> Vec<Field> {
 ///
 /// The brief's bounds at θ = 0.5 (issue 4): rms(|Δa|)/rms(|a|) < 0.5% and the 99th
 /// percentile of |Δa|/|a| below 2%; both must fall as θ falls (0.7 → 0.5 → 0.3). With θ = 0
-/// every cell is opened and the tree sums the same pairs as direct summation in another
-/// order: equal to rounding, 1e-12 relative (sums of 1e4 terms of relative rounding 1e-16).
-/// Measured: rms 1.1e-3, 5.7e-4, 8.0e-5 and 99th percentiles 2.9e-3, 1.5e-3, 2.3e-4 at
-/// θ = 0.7, 0.5, 0.3.
+/// every cell is opened and the tree sums the same pairs as direct summation, in another
+/// order and in single precision (the tree's sums are f32, `gravity/octree.rs`): equal to
+/// that rounding, 1e-5 relative (sums of 1e4 terms of relative rounding 6e-8, ε √N).
+/// Measured with the group walk: rms 3.3e-4, 2.2e-4, 3.2e-5 and 99th percentiles 1.2e-3,
+/// 6.7e-4, 1.2e-4 at θ = 0.7, 0.5, 0.3 (the per-particle walk before it: 1.1e-3, 5.7e-4,
+/// 8.0e-5 and 2.9e-3, 1.5e-3, 2.3e-4); 1.1e-7 and 4.0e-7 at θ = 0.
 #[test]
 fn tree_matches_direct_summation_and_improves_as_theta_falls() {
     let set = clustered(10_000, 7);
@@ -136,10 +138,10 @@ fn tree_matches_direct_summation_and_improves_as_theta_falls() {
     }
     let all = tree_field(&set, 0.0);
     let (rms, p99) = force_errors(&all, &exact);
-    assert!(rms < 1e-12 && p99 < 1e-12, "θ = 0: {rms}, {p99}");
+    assert!(rms < 1e-5 && p99 < 1e-5, "θ = 0: {rms}, {p99}");
     let scale = exact.iter().map(|f| f.potential.abs()).fold(0.0, f64::max);
     for (t, d) in all.iter().zip(&exact) {
-        assert!((t.potential - d.potential).abs() < 1e-12 * scale);
+        assert!((t.potential - d.potential).abs() < 1e-5 * scale);
     }
 }
 

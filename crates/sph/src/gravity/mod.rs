@@ -24,7 +24,7 @@
 //!
 //! [`direct`] sums all pairs, O(N²), exact to rounding: the reference, and the cheaper choice
 //! for a few hundred particles. [`Octree`] is a Barnes & Hut (1986) tree with monopole and
-//! quadrupole moments, O(N log N), with an rms force error of ~6e-4 at θ = 0.5. Both are gathers:
+//! quadrupole moments, O(N log N), with an rms force error of ~2e-4 at θ = 0.5. Both are gathers:
 //! each particle sums its own field in a fixed order (the tree is built serially in a fixed
 //! order), so results are bit-identical for any number of threads.
 //!

@@ -30,9 +30,25 @@
 //!
 //!   Φ = −G [M/r + dᵀQd/(2r⁵)],   a = −∇Φ = −G [M d/r³ − Q d/r⁵ + (5/2) (dᵀQd) d/r⁷].
 //!
-//! Each particle walks the tree on its own (a gather), in two phases: the walk, all branches,
-//! lists the accepted cells and the leaves to sum; the sums then run over those lists in
-//! tight loops. The lists are in walk order, so the sum order is fixed by the tree alone.
+//! # Groups and sums
+//!
+//! The particles are walked in groups (Barnes 1990): the largest cells of at most 32
+//! particles. A group walks the tree once, judging each cell at the point of the group's
+//! bounding box closest to the cell's centre of mass with the group's largest h, so that a
+//! cell taken as one multipole passes both tests above for every particle of the group; the
+//! walk lists the accepted cells, the leaves whose every pair is Newtonian ("far") and the
+//! other leaves ("near"). Every particle of the group then sums the same lists. Judged at
+//! the box, a group opens more than each of its particles would, so it is more accurate at
+//! the same θ (rms force error 2.2e-4 against the per-particle walk's 5.7e-4 at θ = 0.5 on
+//! the clustered set of `tests/gravity.rs`) and, sharing one walk among ~20 particles, 2.9×
+//! faster at 16k particles (ARCHITECTURE.md, "Gravity").
+//!
+//! The sums run in single precision, in blocks of 8 lanes the compiler vectorises, each in
+//! the group's frame (offsets from the group's centre in units of its size, masses in units
+//! of the total), which keeps every term at f32's relative resolution, 6e-8: three orders
+//! below the tree's own error. The lanes are added in lane order into f64 at the end, and the
+//! near pairs within 2 h_ab take the softened law in f64, so a particle's field depends on
+//! the tree alone, never on the thread that sums it.
 //!
 //! The quadrupole costs ~20 flops per cell and cuts the rms force error against the
 //! monopole alone by a factor 4 at θ = 0.5 and 7 at θ = 0.3 (measured on the clustered set of
@@ -82,6 +98,8 @@ pub struct Octree {
     bodies: Vec<[f64; 5]>,
     /// The particle index of each position of the tree order.
     order: Vec<u32>,
+    /// The mass unit of the single-precision sums: the total mass (1 where it vanishes).
+    mass_unit: f64,
 }
 
 /// A child cell, or a particle of a leaf, as it enters its parent's moments.
@@ -96,11 +114,161 @@ struct Part {
     h_max: f64,
 }
 
-/// A particle's interaction lists: accepted cells, and leaves summed pair by pair.
+/// How many lanes the interaction sums keep: each lane sums every `LANES`-th term of a list,
+/// and the lanes are added in lane order at the end, so that the compiler can keep the lanes
+/// in vector registers (it never reorders a plain floating-point sum, which is not
+/// associative) and the result still depends on the lists alone.
+const LANES: usize = 8;
+
+/// The most particles a group of [`Octree::field`] holds. Larger groups share one walk among
+/// more particles but judge cells at a box farther from most of them, so open more; 32 and
+/// 64 were the fastest of 8–64 on the bodies of a gravity-regime encounter (ARCHITECTURE.md,
+/// "Gravity").
+const GROUP_SIZE: u32 = 32;
+
+/// The frame of a group's sums: offsets from the group's centre in units of its size, masses
+/// in units of the total, so that single precision holds every term at its relative
+/// resolution (~6e-8), whatever the bodies' size, mass and distance from the origin.
+struct Frame {
+    centre: [f64; 3],
+    inv_length: f64,
+    mass: f64,
+    inv_mass: f64,
+}
+
+impl Frame {
+    fn offset(&self, x: &[f64]) -> [f32; 3] {
+        std::array::from_fn(|k| ((x[k] - self.centre[k]) * self.inv_length) as f32)
+    }
+}
+
+/// [`LANES`] accepted cells of a group's list, each field lane by lane, in the group's
+/// [`Frame`].
+#[derive(Clone, Copy, Default)]
+struct CellBlock {
+    x: [[f32; LANES]; 3],
+    mass: [f32; LANES],
+    /// Quadrupole xx, yy, zz, xy, xz, yz.
+    quad: [[f32; LANES]; 6],
+}
+
+/// [`LANES`] particles of a group's list, lane by lane, in the group's [`Frame`].
+#[derive(Clone, Copy, Default)]
+struct BodyBlock {
+    x: [[f32; LANES]; 3],
+    mass: [f32; LANES],
+    h: [f32; LANES],
+}
+
+/// A list in blocks of [`LANES`]. The last, partly filled block is completed with massless
+/// copies of its last entry, which add exact zeros (their distance passed the list's test,
+/// so nothing divides by zero).
+#[derive(Default)]
+struct Blocks<B> {
+    blocks: Vec<B>,
+    len: usize,
+}
+
+trait Block: Default {
+    /// Copies lane `from` into lane `to`, without its mass.
+    fn copy_massless(&mut self, from: usize, to: usize);
+}
+
+impl Block for CellBlock {
+    fn copy_massless(&mut self, from: usize, to: usize) {
+        for k in 0..3 {
+            self.x[k][to] = self.x[k][from];
+        }
+    }
+}
+
+impl Block for BodyBlock {
+    fn copy_massless(&mut self, from: usize, to: usize) {
+        for k in 0..3 {
+            self.x[k][to] = self.x[k][from];
+        }
+        self.h[to] = self.h[from];
+    }
+}
+
+impl<B: Block> Blocks<B> {
+    fn clear(&mut self) {
+        self.blocks.clear();
+        self.len = 0;
+    }
+
+    /// The block and lane of a new entry.
+    fn push(&mut self) -> (&mut B, usize) {
+        let lane = self.len % LANES;
+        if lane == 0 {
+            self.blocks.push(B::default());
+        }
+        self.len += 1;
+        (self.blocks.last_mut().expect("a block was just pushed"), lane)
+    }
+
+    fn pad(&mut self) {
+        let filled = self.len % LANES;
+        if let (Some(b), true) = (self.blocks.last_mut(), filled != 0) {
+            for lane in filled..LANES {
+                b.copy_massless(filled - 1, lane);
+            }
+        }
+    }
+}
+
+/// A group's interaction lists, gathered into blocks so that every particle of the group sums
+/// them in tight loops the compiler vectorises: the accepted cells' multipoles, the particles
+/// of leaves far enough that every pair is Newtonian, and the particles of the near leaves,
+/// among which the pairs within 2 h_ab take the softened law.
 #[derive(Default)]
 struct Lists {
-    cells: Vec<u32>,
-    leaves: Vec<u32>,
+    cells: Blocks<CellBlock>,
+    far: Blocks<BodyBlock>,
+    near: Blocks<BodyBlock>,
+}
+
+impl Lists {
+    fn clear(&mut self) {
+        self.cells.clear();
+        self.far.clear();
+        self.near.clear();
+    }
+
+    /// Adds cell `m`, whose particles lie within `reach` of its centre of mass. A quadrupole
+    /// component below 1e-7 M reach² changes the field by less than single precision resolves
+    /// against the monopole and is dropped: the residue of a symmetric cell (~1e-16 of its
+    /// scale) would otherwise be a subnormal number, which costs the processor ~100× a
+    /// normal one.
+    fn push_cell(&mut self, frame: &Frame, m: &Multipole, reach: f64) {
+        let negligible = 1e-7 * m.mass * reach * reach;
+        let quad_unit = frame.inv_mass * frame.inv_length * frame.inv_length;
+        let x = frame.offset(&m.com);
+        let (b, l) = self.cells.push();
+        for (lanes, xk) in b.x.iter_mut().zip(x) {
+            lanes[l] = xk;
+        }
+        b.mass[l] = (m.mass * frame.inv_mass) as f32;
+        for (lanes, q) in b.quad.iter_mut().zip(m.quad) {
+            lanes[l] = if q.abs() < negligible { 0.0 } else { (q * quad_unit) as f32 };
+        }
+    }
+
+    fn push_body(list: &mut Blocks<BodyBlock>, frame: &Frame, body: &[f64; 5]) {
+        let x = frame.offset(body);
+        let (b, l) = list.push();
+        for (lanes, xk) in b.x.iter_mut().zip(x) {
+            lanes[l] = xk;
+        }
+        b.mass[l] = (body[3] * frame.inv_mass) as f32;
+        b.h[l] = (body[4] * frame.inv_length) as f32;
+    }
+
+    fn pad(&mut self) {
+        self.cells.pad();
+        self.far.pad();
+        self.near.pad();
+    }
 }
 
 struct Builder<'a> {
@@ -152,7 +320,9 @@ impl Octree {
                 [x.x, x.y, x.z, src.mass[i], src.h[i]]
             })
             .collect();
-        Self { nodes: b.nodes, multipoles: b.multipoles, bodies, order: b.order }
+        let total = b.multipoles.first().map_or(0.0, |m| m.mass);
+        let mass_unit = if total > 0.0 && total.is_finite() { total } else { 1.0 };
+        Self { nodes: b.nodes, multipoles: b.multipoles, bodies, order: b.order, mass_unit }
     }
 
     /// Number of cells.
@@ -161,94 +331,204 @@ impl Octree {
     }
 
     /// The field at position `x` of a particle with smoothing length `h` that is itself one
-    /// of the tree's particles (its own mass then adds its self term p(0)/h to Φ).
+    /// of the tree's particles (its own mass then adds its self term p(0)/h to Φ): a group of
+    /// one.
     pub fn field_at(&self, kernel: Kernel, gravitational_constant: f64, x: Vector3<f64>, h: f64) -> Field {
-        self.field_with(&mut Lists::default(), kernel, gravitational_constant, x, h)
+        let target = [x.x, x.y, x.z, 0.0, h];
+        let mut out = [Field::default()];
+        self.group_field(&mut Lists::default(), kernel, gravitational_constant, &[target], &mut out);
+        out[0]
     }
 
-    /// The field at every particle the tree was built over, by particle index, in parallel.
-    /// Particles are walked in tree order, so that neighbouring walks share cells in cache;
-    /// each particle's sum is its own, so the order of the walks changes no result.
+    /// The field at every particle the tree was built over, by particle index, in parallel
+    /// over groups: the largest cells of at most [`GROUP_SIZE`] particles, each walked once
+    /// for all its particles (Barnes 1990). Each particle's sum is over its group's lists in
+    /// their fixed order, so the order of the groups' work changes no result.
     pub fn field(&self, kernel: Kernel, gravitational_constant: f64) -> Vec<Field> {
-        let in_tree_order: Vec<Field> = self
-            .bodies
-            .par_iter()
-            .map_init(Lists::default, |lists, b| {
-                self.field_with(lists, kernel, gravitational_constant, Vector3::new(b[0], b[1], b[2]), b[4])
-            })
-            .collect();
-        let mut out = vec![Field::default(); in_tree_order.len()];
-        for (f, &i) in in_tree_order.into_iter().zip(&self.order) {
-            out[i as usize] = f;
-        }
-        out
-    }
-
-    /// Walks the tree for (x, h) into `lists`, then sums the lists.
-    fn field_with(
-        &self,
-        lists: &mut Lists,
-        kernel: Kernel,
-        gravitational_constant: f64,
-        x: Vector3<f64>,
-        h: f64,
-    ) -> Field {
-        lists.cells.clear();
-        lists.leaves.clear();
-        let n = self.nodes.len();
+        let mut groups = Vec::new();
         let mut i = 0;
-        while i < n {
+        while i < self.nodes.len() {
             let c = &self.nodes[i];
-            let (dx, dy, dz) = (x.x - c.com[0], x.y - c.com[1], x.z - c.com[2]);
-            let r2 = dx * dx + dy * dy + dz * dz;
-            let reach = c.reach + h;
-            if r2 > c.r_crit2 && r2 >= reach * reach {
-                lists.cells.push(i as u32);
-                i = c.next as usize;
-            } else if c.leaf {
-                lists.leaves.push(i as u32);
+            if c.end - c.start <= GROUP_SIZE || c.leaf {
+                groups.push((c.start as usize, c.end as usize));
                 i = c.next as usize;
             } else {
                 i += 1;
             }
         }
-        let mut acc = Vector3::zeros();
-        let mut pot = 0.0;
-        for &c in &lists.cells {
-            let m = &self.multipoles[c as usize];
-            let d = Vector3::new(x.x - m.com[0], x.y - m.com[1], x.z - m.com[2]);
-            let r2 = d.norm_squared();
+        let per_group: Vec<Vec<Field>> = groups
+            .par_iter()
+            .map_init(Lists::default, |lists, &(start, end)| {
+                let mut out = vec![Field::default(); end - start];
+                self.group_field(lists, kernel, gravitational_constant, &self.bodies[start..end], &mut out);
+                out
+            })
+            .collect();
+        let mut out = vec![Field::default(); self.bodies.len()];
+        for (f, &i) in per_group.into_iter().flatten().zip(&self.order) {
+            out[i as usize] = f;
+        }
+        out
+    }
+
+    /// Walks the tree once for the group `targets` (x, y, z, -, h each), into `lists`, and
+    /// sums the lists for each target into `out`.
+    ///
+    /// A cell is judged at the point of the group's bounding box closest to its centre of
+    /// mass: it is one multipole for the whole group when that distance passes both tests of
+    /// the module doc (with the group's largest h), and then it passes them for every
+    /// particle of the group. A leaf that is not taken whole is Newtonian pair by pair when
+    /// that distance is at least its reach plus the group's largest h, and near otherwise.
+    fn group_field(
+        &self,
+        lists: &mut Lists,
+        kernel: Kernel,
+        gravitational_constant: f64,
+        targets: &[[f64; 5]],
+        out: &mut [Field],
+    ) {
+        let (mut lo, mut hi, mut h_max) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3], 0.0f64);
+        for t in targets {
+            for k in 0..3 {
+                lo[k] = lo[k].min(t[k]);
+                hi[k] = hi[k].max(t[k]);
+            }
+            h_max = h_max.max(t[4]);
+        }
+        let centre: [f64; 3] = std::array::from_fn(|k| 0.5 * (lo[k] + hi[k]));
+        let half_diagonal = (0..3).map(|k| (hi[k] - centre[k]).powi(2)).sum::<f64>().sqrt();
+        let length = if half_diagonal + h_max > 0.0 { half_diagonal + h_max } else { 1.0 };
+        let frame =
+            Frame { centre, inv_length: 1.0 / length, mass: self.mass_unit, inv_mass: 1.0 / self.mass_unit };
+        lists.clear();
+        let n = self.nodes.len();
+        let mut i = 0;
+        while i < n {
+            let c = &self.nodes[i];
+            let mut r2 = 0.0;
+            for k in 0..3 {
+                let d = (lo[k] - c.com[k]).max(c.com[k] - hi[k]).max(0.0);
+                r2 += d * d;
+            }
+            let reach = c.reach + h_max;
+            let newtonian = r2 >= reach * reach;
+            if newtonian && r2 > c.r_crit2 {
+                lists.push_cell(&frame, &self.multipoles[i], c.reach);
+                i = c.next as usize;
+            } else if c.leaf {
+                let list = if newtonian { &mut lists.far } else { &mut lists.near };
+                for b in &self.bodies[c.start as usize..c.end as usize] {
+                    Lists::push_body(list, &frame, b);
+                }
+                i = c.next as usize;
+            } else {
+                i += 1;
+            }
+        }
+        lists.pad();
+        let acc_unit = gravitational_constant * frame.mass * frame.inv_length * frame.inv_length;
+        let pot_unit = gravitational_constant * frame.mass * frame.inv_length;
+        for (t, f) in targets.iter().zip(out.iter_mut()) {
+            let x = frame.offset(t);
+            let h = (t[4] * frame.inv_length) as f32;
+            let (acc_c, pot_c) = cell_sum(&lists.cells.blocks, &x);
+            let (acc_f, pot_f) = newton_sum::<false>(&lists.far.blocks, &x, h);
+            let (acc_n, pot_n) = newton_sum::<true>(&lists.near.blocks, &x, h);
+            let (acc_s, pot_s) = softened_sum(kernel, &lists.near.blocks, &x, h);
+            *f = Field {
+                acceleration: (acc_c + acc_f + acc_n + acc_s) * acc_unit,
+                potential: (pot_c + pot_f + pot_n + pot_s) * pot_unit,
+            };
+        }
+    }
+}
+
+/// Adds the lanes of a sum in lane order, in double precision.
+#[inline]
+fn lane_total(lanes: &[f32; LANES]) -> f64 {
+    lanes.iter().fold(0.0, |s, &v| s + f64::from(v))
+}
+
+/// The multipole field of `cells` at offset `t` (the group's [`Frame`] and units, G = 1):
+///   Φ = −[M/r + dᵀQd/(2r⁵)],   a = −[M d/r³ − Q d/r⁵ + (5/2) (dᵀQd) d/r⁷].
+fn cell_sum(cells: &[CellBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
+    let (mut ax, mut ay, mut az, mut p) =
+        ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for b in cells {
+        let q = &b.quad;
+        for l in 0..LANES {
+            let (dx, dy, dz) = (t[0] - b.x[0][l], t[1] - b.x[1][l], t[2] - b.x[2][l]);
+            let r2 = dx * dx + dy * dy + dz * dz;
             let inv_r = 1.0 / r2.sqrt();
             let inv_r2 = inv_r * inv_r;
             let inv_r3 = inv_r * inv_r2;
             let inv_r5 = inv_r3 * inv_r2;
-            let q = &m.quad;
-            let qd = Vector3::new(
-                q[0] * d.x + q[3] * d.y + q[4] * d.z,
-                q[3] * d.x + q[1] * d.y + q[5] * d.z,
-                q[4] * d.x + q[5] * d.y + q[2] * d.z,
-            );
-            let dqd = d.dot(&qd);
-            pot -= m.mass * inv_r + 0.5 * dqd * inv_r5;
-            acc += qd * inv_r5 - d * (m.mass * inv_r3 + 2.5 * dqd * inv_r5 * inv_r2);
+            let qx = q[0][l] * dx + q[3][l] * dy + q[4][l] * dz;
+            let qy = q[3][l] * dx + q[1][l] * dy + q[5][l] * dz;
+            let qz = q[4][l] * dx + q[5][l] * dy + q[2][l] * dz;
+            let dqd = dx * qx + dy * qy + dz * qz;
+            let m = b.mass[l];
+            p[l] -= m * inv_r + 0.5 * dqd * inv_r5;
+            let radial = m * inv_r3 + 2.5 * dqd * inv_r5 * inv_r2;
+            ax[l] += qx * inv_r5 - dx * radial;
+            ay[l] += qy * inv_r5 - dy * radial;
+            az[l] += qz * inv_r5 - dz * radial;
         }
-        for &l in &lists.leaves {
-            let c = &self.nodes[l as usize];
-            for body in &self.bodies[c.start as usize..c.end as usize] {
-                let x_ab = Vector3::new(x.x - body[0], x.y - body[1], x.z - body[2]);
-                add_pair(
-                    kernel,
-                    &x_ab,
-                    x_ab.norm_squared(),
-                    body[3],
-                    0.5 * (h + body[4]),
-                    &mut acc,
-                    &mut pot,
-                );
+    }
+    (Vector3::new(lane_total(&ax), lane_total(&ay), lane_total(&az)), lane_total(&p))
+}
+
+/// Newton's field of the particles `bodies` at offset `t` of a target with smoothing length
+/// `h` (the group's [`Frame`] and units, G = 1); with `BEYOND_SUPPORT`, of those only that are
+/// at least 2 h_ab = h + h_b away (the others are [`softened_sum`]'s).
+fn newton_sum<const BEYOND_SUPPORT: bool>(bodies: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+    let (mut ax, mut ay, mut az, mut p) =
+        ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for b in bodies {
+        for l in 0..LANES {
+            let (dx, dy, dz) = (t[0] - b.x[0][l], t[1] - b.x[1][l], t[2] - b.x[2][l]);
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let support = h + b.h[l];
+            let inv_r = 1.0 / r2.sqrt();
+            let inv_r = if !BEYOND_SUPPORT || r2 >= support * support { inv_r } else { 0.0 };
+            let m_inv_r = b.mass[l] * inv_r;
+            let m_inv_r3 = m_inv_r * inv_r * inv_r;
+            p[l] -= m_inv_r;
+            ax[l] -= dx * m_inv_r3;
+            ay[l] -= dy * m_inv_r3;
+            az[l] -= dz * m_inv_r3;
+        }
+    }
+    (Vector3::new(lane_total(&ax), lane_total(&ay), lane_total(&az)), lane_total(&p))
+}
+
+/// The softened field of the particles of `near` within 2 h_ab = h + h_b of offset `t` (the
+/// target itself included, for its self term), in list order (the group's [`Frame`] and
+/// units, G = 1). The test is [`newton_sum`]'s, in the same precision, so every pair is
+/// counted by exactly one of the two.
+fn softened_sum(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+    let mut acc = Vector3::zeros();
+    let mut pot = 0.0;
+    for b in near {
+        let mut within = 0u32;
+        for l in 0..LANES {
+            let (dx, dy, dz) = (t[0] - b.x[0][l], t[1] - b.x[1][l], t[2] - b.x[2][l]);
+            let support = h + b.h[l];
+            within |= u32::from(dx * dx + dy * dy + dz * dz < support * support) << l;
+        }
+        while within != 0 {
+            let l = within.trailing_zeros() as usize;
+            within &= within - 1;
+            {
+                let (dx, dy, dz) = (t[0] - b.x[0][l], t[1] - b.x[1][l], t[2] - b.x[2][l]);
+                let support = h + b.h[l];
+                let x_ab = Vector3::new(f64::from(dx), f64::from(dy), f64::from(dz));
+                let h_ab = 0.5 * f64::from(support);
+                add_pair(kernel, &x_ab, x_ab.norm_squared(), f64::from(b.mass[l]), h_ab, &mut acc, &mut pot);
             }
         }
-        Field { acceleration: acc * gravitational_constant, potential: pot * gravitational_constant }
     }
+    (acc, pot)
 }
 
 /// The traceless quadrupole m (3 d dᵀ − |d|² I) of a mass m at offset d.
@@ -378,7 +658,9 @@ mod tests {
     /// term the expansion leaves out: with the quadrupole kept, the octupole, of relative size
     /// (s/d)³, so doubling d divides the error by 8 (by 4 with a monopole only, and not at all
     /// with a wrong quadrupole). The bounds [6.5, 9.5] leave room for the next order, a
-    /// relative (s/d) ≈ 0.1 correction at d = 10 s.
+    /// relative (s/d) ≈ 0.1 correction at d = 10 s. Compared at d = 10 s and 20 s, where the
+    /// error (~5e-4, ~6e-5) is far above the rounding of the single-precision sums (~1e-7);
+    /// at 40 s (~1e-6) that rounding would be a tenth of it.
     #[test]
     fn one_cell_error_falls_as_the_cube_of_the_distance() {
         let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
@@ -401,9 +683,7 @@ mod tests {
             }
             (t.acceleration - exact).norm() / exact.norm()
         };
-        for d in [10.0, 20.0] {
-            let ratio = error(d) / error(2.0 * d);
-            assert!((6.5..9.5).contains(&ratio), "d = {d}: error ratio {ratio}");
-        }
+        let ratio = error(10.0) / error(20.0);
+        assert!((6.5..9.5).contains(&ratio), "error ratio {ratio}");
     }
 }
