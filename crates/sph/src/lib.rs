@@ -11,6 +11,7 @@ pub mod config;
 pub mod diagnostics;
 pub mod domain;
 pub mod eos;
+pub mod equations;
 pub mod error;
 pub mod fracture;
 pub mod gravity;

@@ -17,13 +17,18 @@
 //! ([`crate::gravity`]) to dv/dt, after the pair sum, and keeps the potential.
 
 use crate::artificial_stress;
-use crate::artificial_viscosity::{alpha_rate, coefficients, pi_ab};
+use crate::artificial_viscosity::{alpha_rate, coefficients};
 use crate::config::RunConfig;
 use crate::domain::Domain;
+use crate::equations::{
+    self, artificial_viscosity::ArtificialViscosity, continuity::Continuity, momentum_energy::MomentumEnergy,
+    sym6, velocity_gradient::VelocityGradient, Off, Pair, PairTerm, Partner, Sums,
+};
 use crate::fracture::{
     active_flaws, damage_growth_rate, damaged_pressure, largest_principal_value, young_modulus, Fracture,
 };
 use crate::gravity::{self, Sources};
+use crate::kernel::Kernel;
 use crate::material::Material;
 use crate::neighbours::NeighbourList;
 use crate::particles::{permute_field, Particles};
@@ -96,38 +101,6 @@ pub struct Context<'a> {
     pub ranges: &'a [Range<usize>],
     pub config: &'a RunConfig,
     pub domain: &'a Domain,
-}
-
-/// What a particle's partners read of it in the pair pass, packed in one record (152 bytes)
-/// so that a neighbour costs a few cache lines rather than one per field; what the pair rule
-/// reads comes first.
-#[derive(Clone, Copy)]
-struct Partner {
-    pos: [f64; 3],
-    h: f64,
-    vel: [f64; 3],
-    mass: f64,
-    /// V = m/ρ.
-    volume: f64,
-    density: f64,
-    signal_speed: f64,
-    /// Artificial-viscosity α and β (fixed, or the particle's own under the switch).
-    av_alpha: f64,
-    av_beta: f64,
-    /// σ/ρ², symmetric: xx, yy, zz, xy, xz, yz.
-    sigma_over_rho2: [f64; 6],
-}
-
-/// The six components of a symmetric matrix (xx, yy, zz, xy, xz, yz).
-#[inline]
-fn sym6(m: &Matrix3<f64>) -> [f64; 6] {
-    [m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(0, 2)], m[(1, 2)]]
-}
-
-/// S x for a symmetric S in [`sym6`] form.
-#[inline]
-fn sym_mul(s: &[f64; 6], x: f64, y: f64, z: f64) -> [f64; 3] {
-    [s[0] * x + s[3] * y + s[4] * z, s[3] * x + s[1] * y + s[5] * z, s[4] * x + s[5] * y + s[2] * z]
 }
 
 /// Per-particle quantities of pass 1.
@@ -242,6 +215,119 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
     PassOne { pressure, sound_speed, local, art_stress }
 }
 
+/// What the pair pass reads.
+struct PairPass<'a> {
+    p: &'a Particles,
+    partners: &'a [Partner],
+    candidates: &'a NeighbourList,
+    one: &'a PassOne,
+    cfg: &'a RunConfig,
+    domain: &'a Domain,
+    /// Whether no axis is periodic (x_ab is then the plain difference).
+    open: bool,
+}
+
+impl PairPass<'_> {
+    /// Every particle's rates, with the optional pair terms `art_stress` and `xsph` (each
+    /// either its term or [`Off`]): one monomorphised loop per combination.
+    fn rates<A: PairTerm + Sync, X: PairTerm + Sync>(&self, art_stress: &A, xsph: &X) -> Vec<ParticleRate> {
+        (0..self.p.len()).into_par_iter().map(|a| self.particle(a, self.sums(a, art_stress, xsph))).collect()
+    }
+
+    /// Particle a's sums over its partners within 2 h_ab, every term in the fixed order.
+    #[inline(always)]
+    fn sums<A: PairTerm, X: PairTerm>(&self, a: usize, art_stress: &A, xsph: &X) -> Sums {
+        let kernel: Kernel = self.cfg.kernel;
+        let me = &self.partners[a];
+        let ha = me.h;
+        let [xa, ya, za] = me.pos;
+        let [vxa, vya, vza] = me.vel;
+        let inv_ha = 1.0 / ha;
+        let mut sums = Sums::default();
+        for &b in self.candidates.neighbours(a) {
+            let b = b as usize;
+            let nb = &self.partners[b];
+            let [dx, dy, dz] = if self.open {
+                [xa - nb.pos[0], ya - nb.pos[1], za - nb.pos[2]]
+            } else {
+                let d = self.domain.separation(&Vector3::from(me.pos), &Vector3::from(nb.pos));
+                [d.x, d.y, d.z]
+            };
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let h_ab = 0.5 * (ha + nb.h);
+            if r2 >= 4.0 * h_ab * h_ab {
+                continue;
+            }
+            let r = r2.sqrt();
+            // h_ab = h_a exactly when the two are equal (the common case of one spacing).
+            let inv_h = if nb.h == ha { inv_ha } else { 1.0 / h_ab };
+            // ∇_a W_ab = F x_ab.
+            let f = if r > 0.0 {
+                let inv_h2 = inv_h * inv_h;
+                kernel.shape_derivative(r * inv_h) * inv_h2 * inv_h2 / r
+            } else {
+                0.0
+            };
+            let grad = [dx * f, dy * f, dz * f];
+            let v = [vxa - nb.vel[0], vya - nb.vel[1], vza - nb.vel[2]];
+            let v_dot_grad = v[0] * grad[0] + v[1] * grad[1] + v[2] * grad[2];
+            let pair = Pair { a, b, me, nb, x: [dx, dy, dz], r, h_ab, inv_h, grad, v, v_dot_grad };
+            let mut force = [0.0; 3];
+            Continuity.pair(&pair, &mut force, &mut sums);
+            VelocityGradient.pair(&pair, &mut force, &mut sums);
+            MomentumEnergy.pair(&pair, &mut force, &mut sums);
+            ArtificialViscosity.pair(&pair, &mut force, &mut sums);
+            art_stress.pair(&pair, &mut force, &mut sums);
+            for (acc, f) in sums.acc.iter_mut().zip(force) {
+                *acc += f * nb.mass;
+            }
+            xsph.pair(&pair, &mut force, &mut sums);
+            sums.count += 1;
+        }
+        sums
+    }
+
+    /// Particle a's rates from its sums: the corrected velocity gradient, the Hooke–Jaumann
+    /// rate, the damage rate, the viscosity switch, variable h and XSPH.
+    fn particle(&self, a: usize, sums: Sums) -> ParticleRate {
+        let (p, cfg, one) = (self.p, self.cfg, self.one);
+        let me = &self.partners[a];
+        let (ha, rho_a, ca) = (me.h, me.density, me.signal_speed);
+        let (grad_v, corrected) = equations::velocity_gradient::finish(&sums, cfg);
+        let enough = sums.count as usize >= cfg.min_neighbours;
+        let mu = one.local[a].shear_modulus;
+        let ddamage_cbrt = if enough { one.local[a].damage_rate } else { 0.0 };
+        let dstress = if mu > 0.0 { stress_rate(&grad_v, &p.stress[a], mu) } else { Matrix3::zeros() };
+        let dav_alpha = match cfg.viscosity_switch {
+            Some(switch) => alpha_rate(me.av_alpha, grad_v.trace(), ca, ha, &switch, cfg.av_alpha),
+            None => 0.0,
+        };
+        let dh = if cfg.variable_h { -p.h[a] * sums.ddensity / (3.0 * rho_a) } else { 0.0 };
+        let va = Vector3::from(me.vel);
+        let dpos = match cfg.xsph {
+            Some(x) => va + Vector3::from(sums.xsph) * x.epsilon,
+            None => va,
+        };
+        ParticleRate {
+            dpos,
+            dvel: Vector3::from(sums.acc),
+            dvel_gravity: Vector3::zeros(),
+            ddensity: sums.ddensity,
+            denergy: sums.du_stress + sums.du_av,
+            dh,
+            dstress,
+            ddamage_cbrt,
+            dav_alpha,
+            active_flaws: one.local[a].active_flaws,
+            grad_v,
+            neighbours: sums.count,
+            max_av_mu: sums.max_av_mu,
+            signal_speed: ca,
+            corrected,
+        }
+    }
+}
+
 /// Evaluates every time derivative of `p`. `candidates` must hold, for every particle, at
 /// least all partners with r_ab < 2 h_ab at the current positions (a Verlet list built
 /// with a skin qualifies); the pair rule itself is applied here.
@@ -250,7 +336,6 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
     let cfg = ctx.config;
     let kernel = cfg.kernel;
     let art = cfg.artificial_stress.map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
-    let xsph_eps = cfg.xsph.map(|x| x.epsilon);
     let domain = ctx.domain;
     let open = domain.periodic.iter().all(Option::is_none);
     let partners: Vec<Partner> = (0..p.len())
@@ -273,151 +358,20 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
             }
         })
         .collect();
-    let mut particle = (0..p.len())
-        .into_par_iter()
-        .map(|a| {
-            let me = &partners[a];
-            let (ha, rho_a, ca) = (me.h, me.density, me.signal_speed);
-            let [xa, ya, za] = me.pos;
-            let [vxa, vya, vza] = me.vel;
-            let sa = me.sigma_over_rho2;
-            let inv_ha = 1.0 / ha;
-            let mut ddensity = 0.0;
-            // The correction matrix M = −Σ V_b x_ab ⊗ ∇W is symmetric (∇W ∥ x_ab).
-            let mut m_corr = [0.0f64; 6];
-            let mut g = [[0.0f64; 3]; 3];
-            let mut du_stress = 0.0;
-            let mut acc = [0.0f64; 3];
-            let mut du_av = 0.0;
-            let mut xsph = Vector3::zeros();
-            let mut count = 0u32;
-            let mut max_av_mu: f64 = 0.0;
-            for &b in candidates.neighbours(a) {
-                let b = b as usize;
-                let nb = &partners[b];
-                let [dx, dy, dz] = if open {
-                    [xa - nb.pos[0], ya - nb.pos[1], za - nb.pos[2]]
-                } else {
-                    let d = domain.separation(&Vector3::from(me.pos), &Vector3::from(nb.pos));
-                    [d.x, d.y, d.z]
-                };
-                let r2 = dx * dx + dy * dy + dz * dz;
-                let h_ab = 0.5 * (ha + nb.h);
-                if r2 >= 4.0 * h_ab * h_ab {
-                    continue;
-                }
-                let r = r2.sqrt();
-                // h_ab = h_a exactly when the two are equal (the common case of one spacing).
-                let inv_h = if nb.h == ha { inv_ha } else { 1.0 / h_ab };
-                // ∇_a W_ab = F x_ab.
-                let f = if r > 0.0 {
-                    let inv_h2 = inv_h * inv_h;
-                    kernel.shape_derivative(r * inv_h) * inv_h2 * inv_h2 / r
-                } else {
-                    0.0
-                };
-                let (gx, gy, gz) = (dx * f, dy * f, dz * f);
-                let mb = nb.mass;
-                let (vx, vy, vz) = (vxa - nb.vel[0], vya - nb.vel[1], vza - nb.vel[2]);
-                let v_dot_grad = vx * gx + vy * gy + vz * gz;
-                ddensity += mb * v_dot_grad;
-                let (wx, wy, wz) = (gx * nb.volume, gy * nb.volume, gz * nb.volume);
-                m_corr[0] -= dx * wx;
-                m_corr[1] -= dy * wy;
-                m_corr[2] -= dz * wz;
-                m_corr[3] -= dx * wy;
-                m_corr[4] -= dx * wz;
-                m_corr[5] -= dy * wz;
-                for (row, v) in g.iter_mut().zip([vx, vy, vz]) {
-                    row[0] -= v * wx;
-                    row[1] -= v * wy;
-                    row[2] -= v * wz;
-                }
-                // (σ_a/ρ_a²)·∇W serves both momentum and, conjugately, energy:
-                // (1/ρ_a²) σ_a : Σ m_b (v_b − v_a) ⊗ ∇W = −Σ m_b v_ab · (σ_a/ρ_a²)∇W.
-                let sa_grad = sym_mul(&sa, gx, gy, gz);
-                du_stress -= mb * (vx * sa_grad[0] + vy * sa_grad[1] + vz * sa_grad[2]);
-                let sb_grad = sym_mul(&nb.sigma_over_rho2, gx, gy, gz);
-                let mut force = [sa_grad[0] + sb_grad[0], sa_grad[1] + sb_grad[1], sa_grad[2] + sb_grad[2]];
-                let v_dot_x = vx * dx + vy * dy + vz * dz;
-                if v_dot_x < 0.0 {
-                    let rho_mean = 0.5 * (rho_a + nb.density);
-                    let alpha = 0.5 * (me.av_alpha + nb.av_alpha);
-                    let beta = 0.5 * (me.av_beta + nb.av_beta);
-                    let (pi, av_mu) =
-                        pi_ab(v_dot_x, r, h_ab, 0.5 * (ca + nb.signal_speed), rho_mean, alpha, beta);
-                    max_av_mu = max_av_mu.max(av_mu.abs());
-                    force[0] -= gx * pi;
-                    force[1] -= gy * pi;
-                    force[2] -= gz * pi;
-                    du_av += 0.5 * mb * pi * v_dot_grad;
-                }
-                if let (Some((cfg_as, w_dx)), Some(rs)) = (art, one.art_stress.as_ref()) {
-                    let fw = kernel.shape(r * inv_h) / w_dx;
-                    let extra = (rs[a] + rs[b]) * Vector3::new(gx, gy, gz) * fw.powi(cfg_as.exponent);
-                    force[0] += extra.x;
-                    force[1] += extra.y;
-                    force[2] += extra.z;
-                }
-                acc[0] += force[0] * mb;
-                acc[1] += force[1] * mb;
-                acc[2] += force[2] * mb;
-                if xsph_eps.is_some() {
-                    let rho_mean = 0.5 * (rho_a + nb.density);
-                    xsph -= Vector3::new(vx, vy, vz) * (mb / rho_mean * kernel.w(r, h_ab));
-                }
-                count += 1;
-            }
-            let m_corr = Matrix3::new(
-                m_corr[0], m_corr[3], m_corr[4], m_corr[3], m_corr[1], m_corr[5], m_corr[4], m_corr[5],
-                m_corr[2],
-            );
-            let g = Matrix3::from_fn(|i, j| g[i][j]);
-            let acc = Vector3::from(acc);
-            let va = Vector3::from(me.vel);
-            let mut corrected = false;
-            let mut grad_v = g;
-            if cfg.velocity_gradient_correction && count as usize >= cfg.min_neighbours {
-                if let Some(c) = m_corr.try_inverse() {
-                    if m_corr.norm() * c.norm() <= cfg.correction_max_condition {
-                        grad_v = g * c;
-                        corrected = true;
-                    }
-                }
-            }
-            let mu = one.local[a].shear_modulus;
-            let ddamage_cbrt =
-                if count as usize >= cfg.min_neighbours { one.local[a].damage_rate } else { 0.0 };
-            let dstress = if mu > 0.0 { stress_rate(&grad_v, &p.stress[a], mu) } else { Matrix3::zeros() };
-            let denergy = du_stress + du_av;
-            let dav_alpha = match cfg.viscosity_switch {
-                Some(switch) => alpha_rate(me.av_alpha, grad_v.trace(), ca, ha, &switch, cfg.av_alpha),
-                None => 0.0,
-            };
-            let dh = if cfg.variable_h { -p.h[a] * ddensity / (3.0 * rho_a) } else { 0.0 };
-            let dpos = match xsph_eps {
-                Some(eps) => va + xsph * eps,
-                None => va,
-            };
-            ParticleRate {
-                dpos,
-                dvel: acc,
-                dvel_gravity: Vector3::zeros(),
-                ddensity,
-                denergy,
-                dh,
-                dstress,
-                ddamage_cbrt,
-                dav_alpha,
-                active_flaws: one.local[a].active_flaws,
-                grad_v,
-                neighbours: count,
-                max_av_mu,
-                signal_speed: ca,
-                corrected,
-            }
-        })
-        .collect::<Vec<_>>();
+    let pass = PairPass { p, partners: &partners, candidates, one: &one, cfg, domain, open };
+    let art_term = art.map(|(cfg_as, w_dx)| equations::artificial_stress::ArtificialStress {
+        tensors: one.art_stress.as_deref().expect("pass one computes R when artificial stress is on"),
+        exponent: cfg_as.exponent,
+        kernel,
+        w_dx,
+    });
+    let xsph_term = cfg.xsph.map(|_| equations::xsph::Xsph { kernel });
+    let mut particle = match (&art_term, &xsph_term) {
+        (Some(a), Some(x)) => pass.rates(a, x),
+        (Some(a), None) => pass.rates(a, &Off),
+        (None, Some(x)) => pass.rates(&Off, x),
+        (None, None) => pass.rates(&Off, &Off),
+    };
     let gravitational_potential = match &cfg.self_gravity {
         Some(g) => {
             let fields = gravity::field(&Sources { pos: &p.pos, mass: &p.mass, h: &p.h }, g, kernel);

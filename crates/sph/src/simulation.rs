@@ -10,7 +10,7 @@ use crate::material::Material;
 use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
 use crate::rates::{evaluate, Context, Rates};
-use crate::rheology::von_mises;
+use crate::rheology::YieldState;
 use crate::time_step;
 use crate::validation::{check_finite, validate};
 use rayon::prelude::*;
@@ -411,17 +411,17 @@ impl Simulation {
     fn finish_stage(&mut self, time: f64) -> Result<(), SphError> {
         let mode = self.config.von_mises_return;
         for (mat, range) in self.materials.iter().zip(&self.ranges) {
-            let rheology = mat.rheology;
+            let (rheology, eos) = (&mat.rheology, &mat.eos);
             let r = range.clone();
-            self.particles.stress[r.clone()]
+            let p = &mut self.particles;
+            p.stress[r.clone()]
                 .par_iter_mut()
-                .zip(self.particles.energy[r].par_iter())
-                .for_each(|(s, &u)| {
-                    if rheology.shear_modulus(u) == 0.0 {
-                        *s = nalgebra::Matrix3::zeros();
-                    } else if let Some(y) = rheology.yield_stress(u) {
-                        *s = von_mises::limit(s, y, mode);
-                    }
+                .zip(p.energy[r.clone()].par_iter())
+                .zip(p.density[r.clone()].par_iter())
+                .zip(p.damage_cbrt[r].par_iter())
+                .for_each(|(((s, &energy), &density), &d)| {
+                    let state = YieldState { eos, density, energy, damage: d * d * d };
+                    *s = rheology.plastic_return(s, &state, mode);
                 });
         }
         // Continuity in PHYSICS.md's form changes ρ_a at the rate of its neighbours' mass, so

@@ -2,10 +2,17 @@
 //!
 //! Hooke's law with the Jaumann rate ([`hooke_jaumann`]) for every material with a shear
 //! modulus, and the von Mises yield limit ([`von_mises`]) for plastic ones.
+//!
+//! The plastic return is the rheology's ([`Rheology::plastic_return`]): it is given the
+//! particle's state, pressure (from the material's EOS, on demand), damage and energy, so a
+//! yield criterion that depends on any of them (a pressure-dependent yield, Collins et al.
+//! 2004) is one more variant and one file, and the integrator does not change.
 
 pub mod hooke_jaumann;
 pub mod von_mises;
 
+use crate::eos::Eos;
+use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
 pub use von_mises::VonMisesReturn;
@@ -34,7 +41,40 @@ pub enum Rheology {
     },
 }
 
+/// A particle's state as a yield criterion sees it.
+#[derive(Clone, Copy, Debug)]
+pub struct YieldState<'a> {
+    /// The material's EOS, for the pressure.
+    pub eos: &'a Eos,
+    pub density: f64,
+    /// Specific internal energy u (J/kg).
+    pub energy: f64,
+    /// Damage D in [0, 1].
+    pub damage: f64,
+}
+
+impl YieldState<'_> {
+    /// The EOS pressure at the state (undamaged), evaluated when a criterion asks for it.
+    pub fn pressure(&self) -> f64 {
+        self.eos.pressure_sound_speed_from_density_energy(self.density, self.energy).pressure
+    }
+}
+
 impl Rheology {
+    /// The deviatoric stress S after the plastic return at `state`: zero where the material
+    /// has no shear modulus (a fluid, or molten), on the yield surface where S lies beyond
+    /// it ([`von_mises::limit`], by `mode`), untouched otherwise.
+    #[inline]
+    pub fn plastic_return(&self, s: &Matrix3<f64>, state: &YieldState, mode: VonMisesReturn) -> Matrix3<f64> {
+        if self.shear_modulus(state.energy) == 0.0 {
+            return Matrix3::zeros();
+        }
+        match self.yield_stress(state.energy) {
+            Some(y) => von_mises::limit(s, y, mode),
+            None => *s,
+        }
+    }
+
     /// The shear modulus at specific energy `u` (zero for fluids and for molten material).
     #[inline]
     pub fn shear_modulus(&self, u: f64) -> f64 {

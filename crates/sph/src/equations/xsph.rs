@@ -1,0 +1,20 @@
+//! XSPH (Monaghan 1989): the particles move with their velocity smoothed over the
+//! neighbourhood, dx_a/dt = v_a + ε Σ_b m_b/ρ̄_ab v_ba W_ab.
+
+use super::{Pair, PairTerm, Sums};
+use crate::kernel::Kernel;
+
+pub struct Xsph {
+    pub kernel: Kernel,
+}
+
+impl PairTerm for Xsph {
+    #[inline(always)]
+    fn pair(&self, pair: &Pair, _: &mut [f64; 3], sums: &mut Sums) {
+        let rho_mean = 0.5 * (pair.me.density + pair.nb.density);
+        let w = pair.nb.mass / rho_mean * self.kernel.w(pair.r, pair.h_ab);
+        for (s, v) in sums.xsph.iter_mut().zip(pair.v) {
+            *s -= v * w;
+        }
+    }
+}
