@@ -35,7 +35,9 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 20)]
     steps: u64,
     /// Smoothing length over lattice spacing of the sphere (without --scenario); the cubic
-    /// spline's default 1.2 gives ≈ 52 neighbours on average, 1.25 ≈ 60.
+    /// spline's default 1.2 gives ≈ 52 neighbours on average, 1.25 ≈ 74 (a simple cubic
+    /// lattice has no count between: its next shell of 24 points lies at √6 Δx, which
+    /// 2h passes at h = 1.225 Δx).
     #[arg(long)]
     h_over_dx: Option<f64>,
     /// Time a scenario's whole run instead (TOML; see `scenarios/`).
@@ -115,9 +117,12 @@ fn scenario(path: &std::path::Path, threads: usize) -> anyhow::Result<serde_json
     let text = std::fs::read_to_string(path).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     let origin = path.display().to_string();
     let built = Instant::now();
-    let ic = Scenario::from_toml_str(&text, &origin)?.build(&origin)?;
+    let mut ic = Scenario::from_toml_str(&text, &origin)?.build(&origin)?;
     let build_seconds = built.elapsed().as_secs_f64();
-    let mut sim = Simulation::new(ic.particles.clone(), ic.materials.clone(), ic.config.clone(), ic.domain)?
+    // The solver's memory alone: the run takes the initial particles (the CLI and the
+    // coupling keep a copy for their books, which this does not count).
+    let particles = std::mem::take(&mut ic.particles);
+    let mut sim = Simulation::new(particles, ic.materials.clone(), ic.config.clone(), ic.domain)?
         .with_start_time(ic.start_time);
     let n = sim.particles().len();
     let d0 = sim.diagnostics();

@@ -346,6 +346,57 @@ impl NeighbourList {
     }
 }
 
+/// How many candidates [`Lanes::within`] tests at once.
+const LANES: usize = 8;
+
+/// A cell block's candidates as a structure of arrays in blocks of [`LANES`], so that the
+/// distance test of an open domain runs in vector registers; the last block is padded with
+/// candidates at infinity, which never pass.
+#[derive(Default)]
+struct Lanes {
+    x: Vec<[f64; LANES]>,
+    y: Vec<[f64; LANES]>,
+    z: Vec<[f64; LANES]>,
+    h: Vec<[f64; LANES]>,
+}
+
+impl Lanes {
+    fn fill(&mut self, block: &[[f64; 4]]) {
+        let blocks = block.len().div_ceil(LANES);
+        for v in [&mut self.x, &mut self.y, &mut self.z, &mut self.h] {
+            v.clear();
+            v.resize(blocks, [f64::INFINITY; LANES]);
+        }
+        for (i, q) in block.iter().enumerate() {
+            let (j, l) = (i / LANES, i % LANES);
+            self.x[j][l] = q[0];
+            self.y[j][l] = q[1];
+            self.z[j][l] = q[2];
+            self.h[j][l] = q[3];
+        }
+    }
+
+    /// Calls `f(i)`, in order, for every candidate i with r_ab < 2 h_ab · reach of a particle
+    /// at `x` with smoothing length `h`: the test of [`CellGrid::pair`] ((h_a + h_b) · reach is
+    /// 2 h_ab · reach exactly), computed for eight candidates at a time.
+    #[inline]
+    fn within(&self, x: &[f64; 3], h: f64, reach: f64, mut f: impl FnMut(usize)) {
+        for (j, (((bx, by), bz), bh)) in self.x.iter().zip(&self.y).zip(&self.z).zip(&self.h).enumerate() {
+            let mut mask = 0u32;
+            for l in 0..LANES {
+                let (dx, dy, dz) = (x[0] - bx[l], x[1] - by[l], x[2] - bz[l]);
+                let support = 2.0 * (0.5 * (h + bh[l])) * reach;
+                mask |= u32::from(dx * dx + dy * dy + dz * dz < support * support) << l;
+            }
+            while mask != 0 {
+                let l = mask.trailing_zeros() as usize;
+                mask &= mask - 1;
+                f(j * LANES + l);
+            }
+        }
+    }
+}
+
 impl CellGrid {
     /// Every particle's partners within the grid's reach, each row in ascending index order.
     ///
@@ -384,6 +435,7 @@ impl CellGrid {
                 let mut runs = Vec::with_capacity(9);
                 let mut block: Vec<[f64; 4]> = Vec::new();
                 let mut block_ids: Vec<u32> = Vec::new();
+                let mut lanes = Lanes::default();
                 for cell in first..last {
                     let (lo, hi) = (cell_starts[cell], cell_starts[cell + 1]);
                     let c = self.coord_of[self.order[lo] as usize];
@@ -401,12 +453,22 @@ impl CellGrid {
                             block_ids.push(b);
                         }
                     }
+                    if self.open {
+                        lanes.fill(&block);
+                    }
                     for s in lo..hi {
                         let a = self.order[s] as usize;
                         let before = out.indices.len();
                         let [x, y, z, ha] = self.sorted[s];
                         if ha > self.h_cells {
                             self.for_each_neighbour(a, |b, _, _, _| out.indices.push(b as u32));
+                        } else if self.open {
+                            lanes.within(&[x, y, z], ha, self.reach, |i| {
+                                let b = block_ids[i];
+                                if b as usize != a {
+                                    out.indices.push(b);
+                                }
+                            });
                         } else {
                             let xa = Vector3::new(x, y, z);
                             for (q, &b) in block.iter().zip(&block_ids) {

@@ -9,7 +9,7 @@ use crate::gravity::{self, Sources};
 use crate::material::Material;
 use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
-use crate::rates::{evaluate, Context, Rates};
+use crate::rates::{evaluate, Context, ParticleRate, Rates};
 use crate::rheology::YieldState;
 use crate::time_step;
 use crate::validation::{check_finite, validate};
@@ -372,11 +372,12 @@ impl Simulation {
             info.limiting_particle = None;
         }
         let dt = info.dt;
-        self.start.save(&self.particles);
+        self.start.save_half(&self.particles, &r0, dt);
         predict(&mut self.particles, &r0, dt);
+        drop(r0);
         self.finish_stage(self.time + dt)?;
         let mut r1 = self.evaluate_now()?;
-        correct(&mut self.particles, &self.start, &r0, &mut r1, dt);
+        correct(&mut self.particles, &self.start, &mut r1, dt);
         self.time += dt;
         self.steps += 1;
         self.finish_stage(self.time)?;
@@ -498,14 +499,26 @@ struct StepStart {
 }
 
 impl StepStart {
-    fn save(&mut self, p: &Particles) {
-        self.vel.clone_from(&p.vel);
-        self.density.clone_from(&p.density);
-        self.energy.clone_from(&p.energy);
-        self.h.clone_from(&p.h);
-        self.stress.clone_from(&p.stress);
-        self.damage_cbrt.clone_from(&p.damage_cbrt);
-        self.av_alpha.clone_from(&p.av_alpha);
+    /// Keeps qₙ + dt/2 q̇ₙ of every first-order field: the start of the step with the first
+    /// half of the trapezoid already added, so that the rates q̇ₙ are not needed again and
+    /// are dropped before the evaluation that replaces them (one set of rates in memory, not
+    /// two).
+    fn save_half(&mut self, p: &Particles, r0: &Rates, dt: f64) {
+        let f = 0.5 * dt;
+        let r = &r0.particle;
+        let half = |dst: &mut Vec<f64>, q: &[f64], rate: fn(&ParticleRate) -> f64| {
+            dst.clear();
+            dst.par_extend(q.par_iter().zip(r.par_iter()).map(|(&q, r)| q + rate(r) * f));
+        };
+        half(&mut self.density, &p.density, |r| r.ddensity);
+        half(&mut self.energy, &p.energy, |r| r.denergy);
+        half(&mut self.h, &p.h, |r| r.dh);
+        half(&mut self.damage_cbrt, &p.damage_cbrt, |r| r.ddamage_cbrt);
+        half(&mut self.av_alpha, &p.av_alpha, |r| r.dav_alpha);
+        self.vel.clear();
+        self.vel.par_extend(p.vel.par_iter().zip(r.par_iter()).map(|(&v, r)| v + r.dvel * f));
+        self.stress.clear();
+        self.stress.par_extend(p.stress.par_iter().zip(r.par_iter()).map(|(&s, r)| s + r.dstress * f));
     }
 }
 
@@ -535,9 +548,10 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
     av_alpha.par_iter_mut().zip(r0.particle.par_iter()).for_each(|(alpha, r)| *alpha += r.dav_alpha * dt);
 }
 
-/// The correction q ← qₙ + dt/2 (q̇₀ + q̇₁) of every first-order field from its value at the
-/// start of the step (positions are not corrected: their drift is already second order);
-/// flaws activated at either state stay activated.
+/// The correction q ← qₙ + dt/2 (q̇₀ + q̇₁) of every first-order field, from the half-stepped
+/// start qₙ + dt/2 q̇₀ that [`StepStart::save_half`] kept (positions are not corrected: their
+/// drift is already second order); flaws activated at either state stay activated (the
+/// prediction gave the particles the count of q̇₀'s evaluation).
 ///
 /// Then the energy rate `r1` hands to the next step is made consistent with the velocity the
 /// particles now have. The pair sums conserve energy at the state they see, Σ m u̇ =
@@ -549,7 +563,7 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
 /// the particles have, and the step's energy error is Heun's, dt²/8 Σ m |a₁ − a₀|². Per
 /// particle this books the O(dt²) work on the particle itself rather than on its pairs,
 /// within the scheme's local error. Gravity is left out: its force does not depend on v.
-fn correct(p: &mut Particles, y0: &StepStart, r0: &Rates, r1: &mut Rates, dt: f64) {
+fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
     let f = 0.5 * dt;
     let Particles { vel, density, energy, h, stress, damage_cbrt, active_flaws, av_alpha, .. } = p;
     vel.par_iter_mut()
@@ -558,23 +572,23 @@ fn correct(p: &mut Particles, y0: &StepStart, r0: &Rates, r1: &mut Rates, dt: f6
         .zip(h.par_iter_mut())
         .zip(stress.par_iter_mut())
         .zip(damage_cbrt.par_iter_mut().zip(active_flaws.par_iter_mut()))
-        .zip(r0.particle.par_iter().zip(r1.particle.par_iter_mut()))
+        .zip(r1.particle.par_iter_mut())
         .enumerate()
-        .for_each(|(a, ((((((v, rho), u), h), s), (d, act)), (x, y)))| {
-            let v1 = y0.vel[a] + (x.dvel + y.dvel) * f;
+        .for_each(|(a, ((((((v, rho), u), h), s), (d, act)), y))| {
+            let v1 = half.vel[a] + y.dvel * f;
             let e = *v - v1;
             *v = v1;
-            *rho = y0.density[a] + (x.ddensity + y.ddensity) * f;
-            *u = y0.energy[a] + (x.denergy + y.denergy) * f;
-            *h = y0.h[a] + (x.dh + y.dh) * f;
-            *s = y0.stress[a] + (x.dstress + y.dstress) * f;
-            *d = y0.damage_cbrt[a] + (x.ddamage_cbrt + y.ddamage_cbrt) * f;
-            *act = y.active_flaws.max(x.active_flaws);
+            *rho = half.density[a] + y.ddensity * f;
+            *u = half.energy[a] + y.denergy * f;
+            *h = half.h[a] + y.dh * f;
+            *s = half.stress[a] + y.dstress * f;
+            *d = half.damage_cbrt[a] + y.ddamage_cbrt * f;
+            *act = y.active_flaws.max(*act);
             y.denergy += e.dot(&(y.dvel - y.dvel_gravity));
         });
     av_alpha
         .par_iter_mut()
-        .zip(r0.particle.par_iter().zip(r1.particle.par_iter()))
+        .zip(r1.particle.par_iter())
         .enumerate()
-        .for_each(|(a, (alpha, (x, y)))| *alpha = y0.av_alpha[a] + (x.dav_alpha + y.dav_alpha) * f);
+        .for_each(|(a, (alpha, y))| *alpha = half.av_alpha[a] + y.dav_alpha * f);
 }

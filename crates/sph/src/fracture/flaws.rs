@@ -25,7 +25,7 @@ impl FlawTable {
     /// Builds the table from per-particle ascending lists, indexed by id.
     pub fn from_lists(lists: &[Vec<f64>]) -> Self {
         let mut offsets = Vec::with_capacity(lists.len() + 1);
-        let mut thresholds = Vec::new();
+        let mut thresholds = Vec::with_capacity(lists.iter().map(Vec::len).sum());
         offsets.push(0);
         for l in lists {
             thresholds.extend_from_slice(l);
