@@ -6,10 +6,12 @@
 //!    c_sig = sqrt(c² + 4μ(1 − D)/(3ρ)); flaw activation from σ_max and the damage growth
 //!    rate; the artificial-stress tensor;
 //! 2. one gather pass over neighbours (each particle sums over its own partners, in the
-//!    fixed order of the cell grid), accumulating continuity, the correction matrix M, the
-//!    velocity gradient, the work sum of the energy equation, momentum with artificial
-//!    viscosity, and XSPH; then per particle the corrected ∇v, the Hooke–Jaumann rate and,
-//!    under the viscosity switch, dα/dt from ∇·v = tr ∇v.
+//!    fixed order of the cell grid), calling the pair terms of [`crate::equations`] in a
+//!    fixed order: continuity, the correction matrix M and the velocity gradient, momentum
+//!    with the work sum of the energy equation, artificial viscosity, artificial stress and
+//!    XSPH (the last two only where on: the loop is monomorphised per combination); then per
+//!    particle the corrected ∇v, the Hooke–Jaumann rate and, under the viscosity switch,
+//!    dα/dt from ∇·v = tr ∇v.
 //!
 //! All pair terms use ∇_a W_ab = ∇W(x_a − x_b, h_ab), exactly antisymmetric.
 //!
