@@ -46,15 +46,17 @@
 //! The sums run in single precision, in blocks of 8 lanes the compiler vectorises, each in
 //! the group's frame (offsets from the group's centre in units of its size, masses in units
 //! of the total), which keeps every term at f32's relative resolution, 6e-8: three orders
-//! below the tree's own error. The lanes are added in lane order into f64 at the end, and the
-//! near pairs within 2 h_ab take the softened law in f64, so a particle's field depends on
-//! the tree alone, never on the thread that sums it.
+//! below the tree's own error. The near leaves' particles are summed in the same blocks, each
+//! lane computing both Newton's law and the softened one and keeping the softened law within
+//! 2 h_ab, so that no loop branches per pair. The lanes are added in lane order into f64 at
+//! the end, so a particle's field depends on the tree alone, never on the thread that sums
+//! it.
 //!
 //! The quadrupole costs ~20 flops per cell and cuts the rms force error against the
 //! monopole alone by a factor 4 at θ = 0.5 and 7 at θ = 0.3 (measured on the clustered set of
 //! `tests/gravity.rs`); the error left is the octupole's, of relative size ~(s/r)³.
 
-use super::{add_pair, Field, Sources};
+use super::{price_monaghan2007, Field, Sources};
 use crate::kernel::Kernel;
 use nalgebra::Vector3;
 use rayon::prelude::*;
@@ -432,12 +434,11 @@ impl Octree {
             let x = frame.offset(t);
             let h = (t[4] * frame.inv_length) as f32;
             let (acc_c, pot_c) = cell_sum(&lists.cells.blocks, &x);
-            let (acc_f, pot_f) = newton_sum::<false>(&lists.far.blocks, &x, h);
-            let (acc_n, pot_n) = newton_sum::<true>(&lists.near.blocks, &x, h);
-            let (acc_s, pot_s) = softened_sum(kernel, &lists.near.blocks, &x, h);
+            let (acc_f, pot_f) = newton_sum(&lists.far.blocks, &x);
+            let (acc_n, pot_n) = near_sum_for(kernel, &lists.near.blocks, &x, h);
             *f = Field {
-                acceleration: (acc_c + acc_f + acc_n + acc_s) * acc_unit,
-                potential: (pot_c + pot_f + pot_n + pot_s) * pot_unit,
+                acceleration: (acc_c + acc_f + acc_n) * acc_unit,
+                potential: (pot_c + pot_f + pot_n) * pot_unit,
             };
         }
     }
@@ -478,19 +479,15 @@ fn cell_sum(cells: &[CellBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
     (Vector3::new(lane_total(&ax), lane_total(&ay), lane_total(&az)), lane_total(&p))
 }
 
-/// Newton's field of the particles `bodies` at offset `t` of a target with smoothing length
-/// `h` (the group's [`Frame`] and units, G = 1); with `BEYOND_SUPPORT`, of those only that are
-/// at least 2 h_ab = h + h_b away (the others are [`softened_sum`]'s).
-fn newton_sum<const BEYOND_SUPPORT: bool>(bodies: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+/// Newton's field of the particles `bodies` at offset `t` (the group's [`Frame`] and
+/// units, G = 1).
+fn newton_sum(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
     let (mut ax, mut ay, mut az, mut p) =
         ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
     for b in bodies {
         for l in 0..LANES {
             let (dx, dy, dz) = (t[0] - b.x[0][l], t[1] - b.x[1][l], t[2] - b.x[2][l]);
-            let r2 = dx * dx + dy * dy + dz * dz;
-            let support = h + b.h[l];
-            let inv_r = 1.0 / r2.sqrt();
-            let inv_r = if !BEYOND_SUPPORT || r2 >= support * support { inv_r } else { 0.0 };
+            let inv_r = 1.0 / (dx * dx + dy * dy + dz * dz).sqrt();
             let m_inv_r = b.mass[l] * inv_r;
             let m_inv_r3 = m_inv_r * inv_r * inv_r;
             p[l] -= m_inv_r;
@@ -502,33 +499,48 @@ fn newton_sum<const BEYOND_SUPPORT: bool>(bodies: &[BodyBlock], t: &[f32; 3], h:
     (Vector3::new(lane_total(&ax), lane_total(&ay), lane_total(&az)), lane_total(&p))
 }
 
-/// The softened field of the particles of `near` within 2 h_ab = h + h_b of offset `t` (the
-/// target itself included, for its self term), in list order (the group's [`Frame`] and
-/// units, G = 1). The test is [`newton_sum`]'s, in the same precision, so every pair is
-/// counted by exactly one of the two.
-fn softened_sum(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
-    let mut acc = Vector3::zeros();
-    let mut pot = 0.0;
+/// The field of the particles `near` at offset `t` of a target with smoothing length `h` (the
+/// group's [`Frame`] and units, G = 1): Newton's beyond 2 h_ab = h + h_b, the softened law of
+/// `kernel` within it (the target itself included, for its self term). Every lane computes
+/// both and keeps one, so the loop has no branch and vectorises.
+#[inline(always)]
+fn near_sum(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+    let (mut ax, mut ay, mut az, mut p) =
+        ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
     for b in near {
-        let mut within = 0u32;
         for l in 0..LANES {
             let (dx, dy, dz) = (t[0] - b.x[0][l], t[1] - b.x[1][l], t[2] - b.x[2][l]);
+            let r2 = dx * dx + dy * dy + dz * dz;
+            let r = r2.sqrt();
+            let inv_r = 1.0 / r;
+            let m = b.mass[l];
             let support = h + b.h[l];
-            within |= u32::from(dx * dx + dy * dy + dz * dz < support * support) << l;
-        }
-        while within != 0 {
-            let l = within.trailing_zeros() as usize;
-            within &= within - 1;
-            {
-                let (dx, dy, dz) = (t[0] - b.x[0][l], t[1] - b.x[1][l], t[2] - b.x[2][l]);
-                let support = h + b.h[l];
-                let x_ab = Vector3::new(f64::from(dx), f64::from(dy), f64::from(dz));
-                let h_ab = 0.5 * f64::from(support);
-                add_pair(kernel, &x_ab, x_ab.norm_squared(), f64::from(b.mass[l]), h_ab, &mut acc, &mut pot);
-            }
+            let inv_h = 2.0 / support;
+            let q = r * inv_h;
+            let softened_force = m * price_monaghan2007::force_shape_f32(kernel, q) * inv_h * inv_h;
+            let (radial, potential) = if r2 < support * support {
+                let radial = if r > 0.0 { softened_force * inv_r } else { 0.0 };
+                (radial, m * price_monaghan2007::potential_shape_f32(kernel, q) * inv_h)
+            } else {
+                let m_inv_r = m * inv_r;
+                (m_inv_r * inv_r * inv_r, -m_inv_r)
+            };
+            p[l] += potential;
+            ax[l] -= dx * radial;
+            ay[l] -= dy * radial;
+            az[l] -= dz * radial;
         }
     }
-    (acc, pot)
+    (Vector3::new(lane_total(&ax), lane_total(&ay), lane_total(&az)), lane_total(&p))
+}
+
+/// [`near_sum`] with the kernel fixed at compile time, so that its shapes' `match` folds away
+/// inside the lane loop.
+fn near_sum_for(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+    match kernel {
+        Kernel::CubicSpline => near_sum(Kernel::CubicSpline, near, t, h),
+        Kernel::WendlandC2 => near_sum(Kernel::WendlandC2, near, t, h),
+    }
 }
 
 /// The traceless quadrupole m (3 d dᵀ − |d|² I) of a mass m at offset d.

@@ -48,44 +48,56 @@
 
 use crate::kernel::Kernel;
 
-/// g(q) = h² dφ/dr: the softened inverse-square law in units of 1/h² (q = r/h < 2).
-#[inline]
-pub fn force_shape(kernel: Kernel, q: f64) -> f64 {
-    match kernel {
-        Kernel::CubicSpline => {
-            if q < 1.0 {
-                q * (4.0 / 3.0 + q * q * (-1.2 + 0.5 * q))
-            } else {
-                let q2 = q * q;
-                q * (8.0 / 3.0 + q * (-3.0 + q * (1.2 - q / 6.0))) - 1.0 / (15.0 * q2)
+/// The shapes g and p, written once for each float type: [`force_shape`] and
+/// [`potential_shape`] in f64, and their f32 forms for the tree's single-precision sums.
+macro_rules! shapes {
+    ($t:ty, $force:ident, $potential:ident) => {
+        /// g(q) = h² dφ/dr: the softened inverse-square law in units of 1/h² (q = r/h < 2).
+        #[inline(always)]
+        pub fn $force(kernel: Kernel, q: $t) -> $t {
+            match kernel {
+                Kernel::CubicSpline => {
+                    if q < 1.0 {
+                        q * (4.0 / 3.0 + q * q * (-1.2 + 0.5 * q))
+                    } else {
+                        let q2 = q * q;
+                        q * (8.0 / 3.0 + q * (-3.0 + q * (1.2 - q / 6.0))) - 1.0 / (15.0 * q2)
+                    }
+                }
+                Kernel::WendlandC2 => {
+                    let q2 = q * q;
+                    q * (1.75
+                        + q2 * (-21.0 / 8.0 + q * (35.0 / 16.0 + q * (-45.0 / 64.0 + q * (21.0 / 256.0)))))
+                }
             }
         }
-        Kernel::WendlandC2 => {
-            let q2 = q * q;
-            q * (1.75 + q2 * (-21.0 / 8.0 + q * (35.0 / 16.0 + q * (-45.0 / 64.0 + q * (21.0 / 256.0)))))
+
+        /// p(q) = h φ: the softened potential −1/r in units of 1/h (q = r/h < 2).
+        #[inline(always)]
+        pub fn $potential(kernel: Kernel, q: $t) -> $t {
+            match kernel {
+                Kernel::CubicSpline => {
+                    let q2 = q * q;
+                    if q < 1.0 {
+                        -1.4 + q2 * (2.0 / 3.0 + q2 * (-0.3 + 0.1 * q))
+                    } else {
+                        -1.6 + 1.0 / (15.0 * q) + q2 * (4.0 / 3.0 + q * (-1.0 + q * (0.3 - q / 30.0)))
+                    }
+                }
+                Kernel::WendlandC2 => {
+                    let q2 = q * q;
+                    -1.5 + q2
+                        * (0.875
+                            + q2 * (-21.0 / 32.0
+                                + q * (7.0 / 16.0 + q * (-15.0 / 128.0 + q * (3.0 / 256.0)))))
+                }
+            }
         }
-    }
+    };
 }
 
-/// p(q) = h φ: the softened potential −1/r in units of 1/h (q = r/h < 2).
-#[inline]
-pub fn potential_shape(kernel: Kernel, q: f64) -> f64 {
-    match kernel {
-        Kernel::CubicSpline => {
-            let q2 = q * q;
-            if q < 1.0 {
-                -1.4 + q2 * (2.0 / 3.0 + q2 * (-0.3 + 0.1 * q))
-            } else {
-                -1.6 + 1.0 / (15.0 * q) + q2 * (4.0 / 3.0 + q * (-1.0 + q * (0.3 - q / 30.0)))
-            }
-        }
-        Kernel::WendlandC2 => {
-            let q2 = q * q;
-            -1.5 + q2
-                * (0.875 + q2 * (-21.0 / 32.0 + q * (7.0 / 16.0 + q * (-15.0 / 128.0 + q * (3.0 / 256.0)))))
-        }
-    }
-}
+shapes!(f64, force_shape, potential_shape);
+shapes!(f32, force_shape_f32, potential_shape_f32);
 
 #[cfg(test)]
 mod tests {
