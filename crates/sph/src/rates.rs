@@ -111,20 +111,20 @@ struct PassOne {
     pressure: Vec<f64>,
     sound_speed: Vec<f64>,
     local: Vec<Local>,
+    /// What the pair pass reads of each particle.
+    partners: Vec<Partner>,
     /// Artificial-stress tensors R_a, when on.
     art_stress: Option<Vec<Matrix3<f64>>>,
 }
 
-/// What pass 1 finds for one particle.
+/// What pass 1 finds for one particle besides its partner record (which holds its signal
+/// speed c_sig = sqrt(c² + 4μ(1 − D)/(3ρ)) and σ/ρ² with the damage-reduced
+/// σ = −P_D I + (1 − D) S).
 #[derive(Clone, Copy)]
 struct Local {
-    /// c_sig = sqrt(c² + 4μ(1 − D)/(3ρ)).
-    signal_speed: f64,
     /// μ at the particle's energy (Hooke's law evolves S with the intact modulus; damage
     /// acts on the stress that is used).
     shear_modulus: f64,
-    /// σ/ρ² with the damage-reduced σ = −P_D I + (1 − D) S.
-    sigma_over_rho2: Matrix3<f64>,
     /// Activated flaws, at least the stored count.
     active_flaws: u32,
     /// d(D^(1/3))/dt before the neighbour-count rule.
@@ -158,9 +158,11 @@ impl FractureConstants {
 
 fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
     let n = p.len();
+    let cfg = ctx.config;
     let mut pressure = vec![0.0; n];
     let mut sound_speed = vec![0.0; n];
     let mut local = Vec::with_capacity(n);
+    let mut partners = Vec::with_capacity(n);
     for (mat, range) in ctx.materials.iter().zip(ctx.ranges) {
         let r = range.clone();
         mat.eos.evaluate_range(
@@ -172,7 +174,8 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
         let rheology = mat.rheology;
         let fracture = FractureConstants::of(mat);
         let (pressure, sound_speed) = (&pressure, &sound_speed);
-        local.par_extend(r.into_par_iter().map(move |a| {
+        let mut out = (std::mem::take(&mut local), std::mem::take(&mut partners));
+        out.par_extend(r.into_par_iter().map(move |a| {
             let rho = p.density[a];
             let dcbrt = p.damage_cbrt[a];
             let damage = dcbrt * dcbrt * dcbrt;
@@ -189,14 +192,23 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
                 active = active_flaws(thresholds, sigma_max, damage, fc.young_modulus, active);
                 damage_rate = damage_growth_rate(active, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
             }
-            Local {
+            let (av_alpha, av_beta) = coefficients(&p.av_alpha, cfg, a);
+            let (x, v) = (p.pos[a], p.vel[a]);
+            let partner = Partner {
+                pos: [x.x, x.y, x.z],
+                h: p.h[a],
+                vel: [v.x, v.y, v.z],
+                mass: p.mass[a],
+                volume: p.mass[a] / rho,
+                density: rho,
                 signal_speed,
-                shear_modulus,
-                sigma_over_rho2: sigma / (rho * rho),
-                active_flaws: active,
-                damage_rate,
-            }
+                av_alpha,
+                av_beta,
+                sigma_over_rho2: sym6(&(sigma / (rho * rho))),
+            };
+            (Local { shear_modulus, active_flaws: active, damage_rate }, partner)
         }));
+        (local, partners) = out;
     }
     for (mat, range) in ctx.materials.iter().zip(ctx.ranges) {
         if mat.fracture != Fracture::None {
@@ -205,16 +217,18 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
             });
         }
     }
-    let art_stress = ctx.config.artificial_stress.map(|cfg| {
-        (0..n)
-            .into_par_iter()
-            .map(|a| {
-                let rho = p.density[a];
-                artificial_stress::tensor(&(local[a].sigma_over_rho2 * (rho * rho)), rho, cfg.epsilon)
+    let art_stress = cfg.artificial_stress.map(|a| {
+        partners
+            .par_iter()
+            .map(|b| {
+                let s = &b.sigma_over_rho2;
+                let rho2 = b.density * b.density;
+                let sigma = Matrix3::new(s[0], s[3], s[4], s[3], s[1], s[5], s[4], s[5], s[2]) * rho2;
+                artificial_stress::tensor(&sigma, b.density, a.epsilon)
             })
             .collect()
     });
-    PassOne { pressure, sound_speed, local, art_stress }
+    PassOne { pressure, sound_speed, local, partners, art_stress }
 }
 
 /// What the pair pass reads.
@@ -340,27 +354,7 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
     let art = cfg.artificial_stress.map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
     let domain = ctx.domain;
     let open = domain.periodic.iter().all(Option::is_none);
-    let partners: Vec<Partner> = (0..p.len())
-        .into_par_iter()
-        .map(|b| {
-            let (av_alpha, av_beta) = coefficients(&p.av_alpha, cfg, b);
-            let x = p.pos[b];
-            let v = p.vel[b];
-            Partner {
-                pos: [x.x, x.y, x.z],
-                h: p.h[b],
-                vel: [v.x, v.y, v.z],
-                mass: p.mass[b],
-                volume: p.mass[b] / p.density[b],
-                density: p.density[b],
-                signal_speed: one.local[b].signal_speed,
-                av_alpha,
-                av_beta,
-                sigma_over_rho2: sym6(&one.local[b].sigma_over_rho2),
-            }
-        })
-        .collect();
-    let pass = PairPass { p, partners: &partners, candidates, one: &one, cfg, domain, open };
+    let pass = PairPass { p, partners: &one.partners, candidates, one: &one, cfg, domain, open };
     let art_term = art.map(|(cfg_as, w_dx)| equations::artificial_stress::ArtificialStress {
         tensors: one.art_stress.as_deref().expect("pass one computes R when artificial stress is on"),
         exponent: cfg_as.exponent,
