@@ -234,7 +234,6 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
 /// What the pair pass reads.
 struct PairPass<'a> {
     p: &'a Particles,
-    partners: &'a [Partner],
     candidates: &'a NeighbourList,
     one: &'a PassOne,
     cfg: &'a RunConfig,
@@ -254,7 +253,7 @@ impl PairPass<'_> {
     #[inline(always)]
     fn sums<A: PairTerm, X: PairTerm>(&self, a: usize, art_stress: &A, xsph: &X) -> Sums {
         let kernel: Kernel = self.cfg.kernel;
-        let me = &self.partners[a];
+        let me = &self.one.partners[a];
         let ha = me.h;
         let [xa, ya, za] = me.pos;
         let [vxa, vya, vza] = me.vel;
@@ -262,7 +261,7 @@ impl PairPass<'_> {
         let mut sums = Sums::default();
         for &b in self.candidates.neighbours(a) {
             let b = b as usize;
-            let nb = &self.partners[b];
+            let nb = &self.one.partners[b];
             let [dx, dy, dz] = if self.open {
                 [xa - nb.pos[0], ya - nb.pos[1], za - nb.pos[2]]
             } else {
@@ -307,7 +306,7 @@ impl PairPass<'_> {
     /// rate, the damage rate, the viscosity switch, variable h and XSPH.
     fn particle(&self, a: usize, sums: Sums) -> ParticleRate {
         let (p, cfg, one) = (self.p, self.cfg, self.one);
-        let me = &self.partners[a];
+        let me = &self.one.partners[a];
         let (ha, rho_a, ca) = (me.h, me.density, me.signal_speed);
         let (grad_v, corrected) = equations::velocity_gradient::finish(&sums, cfg);
         let enough = sums.count as usize >= cfg.min_neighbours;
@@ -354,7 +353,7 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
     let art = cfg.artificial_stress.map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
     let domain = ctx.domain;
     let open = domain.periodic.iter().all(Option::is_none);
-    let pass = PairPass { p, partners: &one.partners, candidates, one: &one, cfg, domain, open };
+    let pass = PairPass { p, candidates, one: &one, cfg, domain, open };
     let art_term = art.map(|(cfg_as, w_dx)| equations::artificial_stress::ArtificialStress {
         tensors: one.art_stress.as_deref().expect("pass one computes R when artificial stress is on"),
         exponent: cfg_as.exponent,
