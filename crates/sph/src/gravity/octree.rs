@@ -123,9 +123,10 @@ struct Part {
 const LANES: usize = 8;
 
 /// The most particles a group of [`Octree::field`] holds. Larger groups share one walk among
-/// more particles but judge cells at a box farther from most of them, so open more; 32 and
-/// 64 were the fastest of 8–64 on the bodies of a gravity-regime encounter (ARCHITECTURE.md,
-/// "Gravity").
+/// more particles but judge cells at a box farther from most of them, so open more. On the
+/// two lattice bodies of the default encounter (16k particles, f64 sums, θ = 0.5) 8 took
+/// 0.067 s, 16 0.060 s, 32 0.048 s and 64 0.046 s per field (noisy to ~15 %); 32 keeps the
+/// box small for clustered debris.
 const GROUP_SIZE: u32 = 32;
 
 /// The frame of a group's sums: offsets from the group's centre in units of its size, masses
