@@ -124,11 +124,14 @@ fn oblique_fast_impact_erodes_into_several_bodies_and_debris() {
     // The SPH frame maps back into the record's: the runner (the second body, mostly
     // projectile) moves on ahead of the target along the projectile's incoming direction, in
     // the orbital plane. The impact plane is the SPH x–y plane and the set-up is mirror-
-    // symmetric about it, so out of the plane only the tree's force errors act; they are not
-    // mirror-symmetric, and the relative error's 99th percentile at θ = 0.5 is 2e-3
-    // (`sph/tests/gravity.rs`), which bounds the out-of-plane share of the runner's offset and
-    // velocity even where its particles' errors all point one way (measured with the
-    // viscosity switch: 1.5e-3 and 5.4e-4).
+    // symmetric about it, so out of the plane only the tree's force errors (and rounding) act;
+    // they are not mirror-symmetric. The bound is the per-particle walk's 99th-percentile
+    // relative force error at θ = 0.5, 2e-3 (the group walk's is 6.7e-4, `sph/tests/gravity.rs`):
+    // the out-of-plane share of the runner's offset and velocity if its particles' errors all
+    // pointed one way for the whole run. The break-up amplifies asymmetries, so this is an
+    // order of magnitude rather than a strict bound: measured 1.5e-3 and 5.4e-4 with the
+    // per-particle walk, 1.4e-3 and 5.3e-4 with the group walk, and 2.2e-3 and 9.7e-4 when
+    // only the order of the group walk's Newtonian sums was changed (not landed).
     let (r0, v0) = (spec.bodies[1].x - spec.bodies[0].x, spec.bodies[1].v - spec.bodies[0].v);
     let normal = r0.cross(&v0).normalize();
     let dx = Vector3::from(r.bodies[1].x_si) - Vector3::from(r.bodies[0].x_si);
