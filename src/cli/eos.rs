@@ -19,7 +19,7 @@ pub struct EosArgs {
 }
 
 /// Prints `{"material", "pressure" (Pa), "sound_speed" (m/s), "region"}`; the region is the
-/// Tillotson branch (PHYSICS.md, "Tillotson EOS") and null for the other models.
+/// Tillotson branch (docs/physics.md, "Tillotson EOS") and null for the other models.
 pub fn run(args: &EosArgs) -> anyhow::Result<serde_json::Value> {
     if !(args.density.is_finite() && args.density > 0.0) {
         bail!("--density: must be a positive, finite density in kg/m³ (got {})", args.density);

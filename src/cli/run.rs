@@ -80,7 +80,7 @@ struct Summary {
     end_time: f64,
     time: f64,
     steps: u64,
-    /// How many steps each time-step criterion limited (PHYSICS.md "Time integration"): says
+    /// How many steps each time-step criterion limited (docs/physics.md "Time integration"): says
     /// where a slow run spends its steps.
     #[serde(default)]
     steps_by_limit: BTreeMap<String, u64>,
@@ -390,7 +390,7 @@ fn write_output(
     let crater_depth = ic
         .contact_point
         .and_then(|contact| {
-            // PHYSICS.md's friends-of-friends linking length, 2 h_initial.
+            // docs/physics.md's friends-of-friends linking length, 2 h_initial.
             let q = &ic.particles;
             let h = (0..q.len()).filter(|&a| q.body[a] == target as u32).map(|a| q.h[a]).fold(0.0, f64::max);
             let link = 2.0 * h;

@@ -1,7 +1,7 @@
 //! Bodies on particle lattices: spheres, spheroids with three semi-axes, layered bodies
 //! (a core and mantles of other materials, by mass fraction), and single-particle bodies.
 //!
-//! Particles sit on a simple cubic lattice of spacing Δx (PHYSICS.md; hexagonal close packing
+//! Particles sit on a simple cubic lattice of spacing Δx (docs/physics.md; hexagonal close packing
 //! as an option) with mass ρ0 Δx³ and h = 1.2 Δx: the seed's particle counts are lattice
 //! counts N of this kind, and its masses N ρ0 Δx³.
 
@@ -165,7 +165,7 @@ mod tests {
     }
 
     /// The seed's lattice counts at Δx = 0.30 m: 38,776 target and 154 projectile particles,
-    /// within ±0.5% (PHYSICS.md), and masses N ρ0 Δx³ (2.827e6 kg and 3.813e3 kg: the ice
+    /// within ±0.5% (docs/physics.md), and masses N ρ0 Δx³ (2.827e6 kg and 3.813e3 kg: the ice
     /// mass 3.813 t is 154 × 917 × 0.027). The projectile's count depends on the lattice
     /// phase (148–171); ±0.5% of 154 is exact, which the phase (¼, ½, 0) gives — the phase
     /// `scenarios/maindl2013_impact.toml` uses.

@@ -5,7 +5,7 @@
 //! the surface normal at the contact point, for any impact angle. The crater floor is the
 //! shallowest target particle in a column of radius `column_radius` around the axis that is
 //! still joined to the target's interior: walking up the column from the particle nearest
-//! the centre, each next particle lies within `link` (PHYSICS.md's friends-of-friends
+//! the centre, each next particle lies within `link` (docs/physics.md's friends-of-friends
 //! linking length, 2 h_initial) of the last. The cavity the projectile opens is a gap wider
 //! than that, and ejecta beyond it do not count; density does not separate them (material
 //! thrown off keeps its integrated ρ once it has no neighbours). The depth is the floor's

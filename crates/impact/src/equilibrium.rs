@@ -1,6 +1,6 @@
 //! Self-gravitating bodies in hydrostatic equilibrium at the start of a run.
 //!
-//! PHYSICS.md ("Self-gravity"): self-gravitating bodies must start in equilibrium, either
+//! docs/physics.md ("Self-gravity"): self-gravitating bodies must start in equilibrium, either
 //! from a hydrostatic profile P(r), ρ(r) from the EOS or from a damped relaxation. We use the
 //! profile: it is deterministic, costs no simulated time, and needs no damping term in the
 //! solver. A body started at its uncompressed density instead collapses under its own weight,
@@ -28,8 +28,8 @@
 //! is wrong by O(1) in the outermost kernel's depth (the kernel misses its outer half), so
 //! the surface layer of a profile-built body drifts, at a speed that grows over several
 //! sound-crossing times (~0.7 P_c/(ρ c) after two of them for a 9 Δx body). [`relax`] then
-//! lets the body find its discrete equilibrium: PHYSICS.md's second option, a damped
-//! relaxation with damage off, started from the profile so that only the surface has to move.
+//! lets the body find its discrete equilibrium: a damped relaxation (docs/physics.md,
+//! "Self-gravity"), with damage off, started from the profile so that only the surface has to move.
 
 use nalgebra::{Matrix3, Vector3};
 use sph::{Eos, Fracture, Material, Particles, RunConfig, Simulation, SphError};
@@ -220,7 +220,7 @@ pub struct Relaxed {
 
 /// Relaxes one body at rest (velocities zero, centred anywhere) under `config` (with its
 /// self-gravity) for `crossing_time` × `settings`: each step is followed by v ← v e^(−dt/τ).
-/// Fracture is off throughout (damage off, as PHYSICS.md says), and the result keeps no
+/// Fracture is off throughout (damage off, as docs/physics.md says), and the result keeps no
 /// velocity: the body then starts the run at rest in its discrete equilibrium. `stop` is
 /// asked before every step; when it answers true the relaxation ends with `Ok(None)` (a job
 /// cancelled while its bodies are being built stops within a step, as it does in the run).

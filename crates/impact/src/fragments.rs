@@ -1,4 +1,4 @@
-//! Fragments and gravitationally bound aggregates of a particle state, as PHYSICS.md
+//! Fragments and gravitationally bound aggregates of a particle state, as docs/physics.md
 //! ("Fragments, aggregates and water") fixes them.
 //!
 //! **Fragments** are friends-of-friends groups: particles a and b are linked when
@@ -49,7 +49,7 @@ use sph::{Domain, Particles};
 use std::collections::HashMap;
 use thiserror::Error;
 
-/// Newton's constant G (m³ kg⁻¹ s⁻²) to the four figures PHYSICS.md uses (CODATA 2018 gives
+/// Newton's constant G (m³ kg⁻¹ s⁻²) to four figures (docs/physics.md, "Fragments, aggregates and water") (CODATA 2018 gives
 /// 6.67430e-11; the difference is 5e-5 relative, far below any binding-energy margin here).
 pub const GRAVITATIONAL_CONSTANT: f64 = 6.674e-11;
 

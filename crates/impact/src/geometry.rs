@@ -1,6 +1,6 @@
 //! The impact geometry of an encounter record: where, when and how the two bodies meet,
 //! from their relative two-body (Kepler) orbit, which conserves the orbit's energy and
-//! angular momentum (DESIGN.md, "Data flow": `ImpactSpec --> ImpactGeometry`).
+//! angular momentum (ARCHITECTURE.md, "Data flow": `ImpactSpec --> ImpactGeometry`).
 //!
 //! # Contact
 //!

@@ -1,5 +1,5 @@
 //! `impact`: the pure science workflow on top of the `sph` solver, from an encounter to the
-//! bodies that leave it (DESIGN.md, "Data flow"): materials, geometry, initial conditions,
+//! bodies that leave it (ARCHITECTURE.md, "Data flow"): materials, geometry, initial conditions,
 //! fragments, aggregates and statistics.
 //!
 //! Like `sph`, it does no networking and no database work and never depends on tokio, axum

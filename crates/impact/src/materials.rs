@@ -209,7 +209,7 @@ mod tests {
         assert!(builtin("granite").is_none());
     }
 
-    /// PHYSICS.md's Weibull sets: basalt seed (Nakamura et al. 2007) m = 16, k = 1e61;
+    /// docs/physics.md's Weibull sets: basalt seed (Nakamura et al. 2007) m = 16, k = 1e61;
     /// BA94 m = 8.5, k = 5e34; BA99 m = 9, k = 4e35; ice seed (Lange et al. 1984) m = 9.1,
     /// k = 1e46; BA99 m = 9.6, k = 1.4e38; lucite does not fracture.
     #[test]

@@ -56,7 +56,7 @@
 //! Left out, gravity is on when any body is larger than about 100 m — when its largest
 //! semi-axis (or a single particle's radius) exceeds [`SELF_GRAVITY_SIZE`] — or when
 //! `[run.self_gravity]` gives its parameters, and off otherwise: below ~100 m the bodies'
-//! own gravity is negligible against their strength (PHYSICS.md, "Self-gravity"; the seed's
+//! own gravity is negligible against their strength (docs/physics.md, "Self-gravity"; the seed's
 //! 10 m bodies neglect it), above it gravity decides what stays bound.
 //!
 //! # Equilibrium
@@ -69,10 +69,10 @@
 //! profile; `"uncompressed"` keeps ρ0 everywhere (the body then settles and rings). Either of
 //! the first two without gravity is an error. Bodies above a few km are usually
 //! also made `strengthless`: at those sizes gravity, not strength, holds them together
-//! (PHYSICS.md "Self-gravity"; LS12's gravity regime), and the fluid limit avoids resolving
+//! (docs/physics.md "Self-gravity"; LS12's gravity regime), and the fluid limit avoids resolving
 //! fracture in bodies whose flaw population the scenario cannot know. A strengthless body
-//! carries no tension either, as fully damaged rock does not (PHYSICS.md "Fracture"): its
-//! Tillotson materials get the tension floor P ≥ 0, which is PHYSICS.md's floor for materials
+//! carries no tension either, as fully damaged rock does not (docs/physics.md "Fracture"): its
+//! Tillotson materials get the tension floor P ≥ 0, which is docs/physics.md's floor for materials
 //! that do not fracture (P ≥ −Y) with the yield stress of a fluid, zero. Without it the cold
 //! expanded branch (A μ, −0.27 GPa at 1% expansion for basalt, against ~10 MPa of
 //! self-gravity in a 150 km body) holds expanding material together as if it were intact.
@@ -178,7 +178,7 @@ pub enum ScaledSpeed {
 }
 
 /// The body size (m) above which self-gravity is on unless the scenario says otherwise: the
-/// largest semi-axis of any body (PHYSICS.md, "Self-gravity": bodies above ~100 m).
+/// largest semi-axis of any body (docs/physics.md, "Self-gravity": bodies above ~100 m).
 pub const SELF_GRAVITY_SIZE: f64 = 100.0;
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -318,7 +318,7 @@ pub struct InitialConditions {
     /// Where the first interacting pair meets at t = 0 (the midpoint), if there is an impact.
     pub contact_point: Option<Vector3<f64>>,
     /// Unit normal of the picture plane: the plane that contains ẑ, the target's centre and
-    /// the contact point (PHYSICS.md, "The seed's scenarios").
+    /// the contact point (docs/physics.md, "The seed's scenarios").
     pub cut_plane_normal: Vector3<f64>,
     /// The target body's index, where an impact names one.
     pub target: Option<usize>,

@@ -1,5 +1,5 @@
 //! Water bookkeeping, the measured outcome of a collision, and the Leinhardt & Stewart (2012)
-//! prediction for the same geometry (PHYSICS.md, "Fragments, aggregates and water").
+//! prediction for the same geometry (docs/physics.md, "Fragments, aggregates and water").
 //!
 //! # Water bins
 //! Water is the mass of the materials the caller marks as water ([`WaterMaterial`]; the
@@ -510,7 +510,7 @@ pub fn measured_outcome(
     }
 }
 
-/// LS12's c* for the gravity regime (their fit to gravity-regime simulations; PHYSICS.md).
+/// LS12's c* for the gravity regime (their fit to gravity-regime simulations; docs/physics.md).
 pub const LS12_C_STAR: f64 = 1.9;
 /// LS12's μ̄ (the velocity exponent of the coupling parameter) with c* = 1.9.
 pub const LS12_MU_BAR: f64 = 0.36;
@@ -520,7 +520,7 @@ pub const LS12_RHO_1: f64 = 1000.0;
 pub const LS12_SUPER_CATASTROPHIC_Q: f64 = 1.8;
 /// The exponent η = −1.5 of the super-catastrophic power law (LS12 eq. 44).
 pub const LS12_SUPER_CATASTROPHIC_ETA: f64 = -1.5;
-/// Below this target radius bodies are strength-dominated (PHYSICS.md: "below ~1 km"; BA99
+/// Below this target radius bodies are strength-dominated (docs/physics.md: "below ~1 km"; BA99
 /// find their strength and gravity terms cross at a few hundred metres, and at 1 km the
 /// gravity term of their basalt fit already exceeds the strength term tenfold).
 pub const STRENGTH_REGIME_RADIUS: f64 = 1.0e3;

@@ -1,5 +1,5 @@
 //! A lone self-gravitating body stays undamaged and at rest for two sound-crossing times
-//! (issue 4; PHYSICS.md "Self-gravity") when it starts from its hydrostatic profile.
+//! (issue 4; docs/physics.md "Self-gravity") when it starts from its hydrostatic profile.
 //!
 //! The velocity scale of the test: a body started out of equilibrium by its whole central
 //! pressure P_c answers with an acoustic wave whose particle speed is v_* = P_c/(ρ0 c)

@@ -74,7 +74,7 @@ fn head_on_at_escape_speed_merges() {
     let o = s.outcome.as_ref().unwrap();
     assert_eq!(o.measured.plain.class, OutcomeClass::Merger);
     assert_eq!(o.prediction.as_ref().unwrap().regime, OutcomeClass::Merger, "LS12 agrees");
-    // The water bins close on the initial ice mass (PHYSICS.md: to 1e-14 relative).
+    // The water bins close on the initial ice mass (docs/physics.md: to 1e-14 relative).
     assert!(s.water.plain.bins.relative_closure.abs() < 1e-14);
 }
 

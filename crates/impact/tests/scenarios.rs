@@ -27,7 +27,7 @@ fn every_scenario_file_parses() {
     assert!(n >= 6, "found {n} scenario files");
 }
 
-/// The seed's counts within ±0.5% (PHYSICS.md) and t = 0 at first contact: at the start no
+/// The seed's counts within ±0.5% (docs/physics.md) and t = 0 at first contact: at the start no
 /// pair interacts, and moving the projectile on to t = 0 brings one pair exactly to the
 /// interaction range (to rounding, 1e-9 of the range).
 fn check_first_contact(ic: &InitialConditions, target: usize, projectile: usize) {
@@ -84,7 +84,7 @@ fn ba94_t3_has_the_seed_counts_and_a_one_particle_bullet() {
 
 /// Issue 3's comparison: the bullet resolved by at least 100 particles at T1's spacing (the
 /// same target build), only the target fracturing, every bullet particle on the common lattice
-/// with mass ρ0 Δx³ and h = 1.2 Δx (PHYSICS.md), and t = 0 at first contact.
+/// with mass ρ0 Δx³ and h = 1.2 Δx (docs/physics.md), and t = 0 at first contact.
 #[test]
 fn ba94_t1_resolved_bullet_puts_over_100_particles_on_t1s_lattice() {
     let t1 = build("ba94_t1");
@@ -219,7 +219,7 @@ impact_parameter = 0.0
     Scenario::from_toml_str(&text, "g.toml").and_then(|s| s.build("g.toml")).map_err(|e| e.to_string())
 }
 
-/// Left out, self-gravity follows the size rule (on above 100 m, PHYSICS.md "Self-gravity");
+/// Left out, self-gravity follows the size rule (on above 100 m, docs/physics.md "Self-gravity");
 /// given, the flag wins; `[run.self_gravity]` sets the parameters, and contradicts `false`.
 #[test]
 fn self_gravity_is_on_for_bodies_above_100_m_unless_the_scenario_says_otherwise() {

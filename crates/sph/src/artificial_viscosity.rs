@@ -1,5 +1,5 @@
 //! Monaghan (1992) artificial viscosity, ARA&A 30, 543, eq. (4.1), in the form of
-//! PHYSICS.md: for approaching pairs (v_ab · x_ab < 0)
+//! docs/physics.md: for approaching pairs (v_ab · x_ab < 0)
 //! Π_ab = (−α c̄ μ_ab + β μ_ab²)/ρ̄_ab, μ_ab = h_ab v_ab·x_ab/(r_ab² + 0.01 h_ab²),
 //! with c̄ the mean signal speed and ρ̄ the mean density of the pair; zero otherwise.
 //!

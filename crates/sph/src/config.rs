@@ -1,5 +1,5 @@
 //! Every numerical knob of a run, in one typed struct with reasoned defaults
-//! (PHYSICS.md gives the sources). Nothing is looked up by string.
+//! (docs/physics.md gives the sources). Nothing is looked up by string.
 
 use crate::kernel::Kernel;
 use crate::rheology::VonMisesReturn;
@@ -41,7 +41,7 @@ impl Default for Xsph {
 ///
 /// dα_a/dt = −(α_a − α_min) ℓ c_sig,a / h_a + max(−∇·v_a, 0) (α_max − α_a),
 ///
-/// with α_max = `RunConfig::av_alpha` and β_a = α_a β/α_max (PHYSICS.md's ratio β = 2α). The
+/// with α_max = `RunConfig::av_alpha` and β_a = α_a β/α_max (docs/physics.md's ratio β = 2α). The
 /// source term's factor (α_max − α_a), which bounds α, is Rosswog et al. (2000, A&A 360, 171);
 /// OpenSPH carries the same scheme ("MorrisMonaghan", decay ℓ = 0.1). Off by default: the
 /// seed's impacts are shocks, where α_max acts anyway. The gravity regime is different: bodies
@@ -77,7 +77,7 @@ pub enum Summation {
     Direct,
 }
 
-/// Self-gravity (PHYSICS.md, "Self-gravity"): Newtonian gravity between all particles,
+/// Self-gravity (docs/physics.md, "Self-gravity"): Newtonian gravity between all particles,
 /// softened inside 2 h_ab with the SPH kernel itself (Price & Monaghan 2007), so that each
 /// particle's mass is spread exactly as the density estimate spreads it.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -86,7 +86,7 @@ pub struct SelfGravity {
     /// Opening angle θ of the tree: a cell of side s whose centre of mass lies farther than
     /// s/θ + δ (δ the offset of the centre of mass from the cell's centre; Barnes 1994) is
     /// taken as one multipole (and only beyond the softening range of all its particles);
-    /// 0.5 (PHYSICS.md), where the rms force error with quadrupoles is ~2e-4 and its 99th
+    /// 0.5 (docs/physics.md), where the rms force error with quadrupoles is ~2e-4 and its 99th
     /// percentile ~7e-4 (`tests/gravity.rs`). Smaller is more accurate and slower; 0 opens
     /// every cell (direct summation through the tree).
     pub opening_angle: f64,
@@ -119,20 +119,20 @@ impl Default for SelfGravity {
 pub struct RunConfig {
     /// Smoothing kernel (cubic spline by default).
     pub kernel: Kernel,
-    /// Courant number C of every time-step criterion; 0.3 (PHYSICS.md).
+    /// Courant number C of every time-step criterion; 0.3 (docs/physics.md).
     pub courant: f64,
     /// Artificial viscosity α (Monaghan 1992); 1. With a viscosity switch, the largest α.
     pub av_alpha: f64,
     /// Artificial viscosity β (Monaghan 1992); 2.
     pub av_beta: f64,
-    /// The time-dependent viscosity switch (off by default: α and β fixed, PHYSICS.md).
+    /// The time-dependent viscosity switch (off by default: α and β fixed, docs/physics.md).
     pub viscosity_switch: Option<ViscositySwitch>,
     /// Linear-consistency correction of the velocity gradient (Randles & Libersky 1996,
     /// Schäfer et al. 2007); on, so that rotations and linear fields are exact.
     pub velocity_gradient_correction: bool,
     /// The correction falls back to C = I where M is ill-conditioned: where its Frobenius
     /// condition number ‖M‖ ‖M⁻¹‖ exceeds this bound (≥ the 2-norm condition number, at most
-    /// 3× it); 100. PHYSICS.md's example criterion |det M| ∈ [0.2, 5] is not used: on the
+    /// 3× it); 100. docs/physics.md's example criterion |det M| ∈ [0.2, 5] is not used: on the
     /// free surface of a lattice sphere det M is 0.06–0.1 while M is well conditioned
     /// (κ ≈ 1.6), and the correction is exactly what such particles need.
     pub correction_max_condition: f64,
@@ -148,7 +148,7 @@ pub struct RunConfig {
     /// Which von Mises return to apply.
     pub von_mises_return: VonMisesReturn,
     /// Rate-limit floors as fractions of the material's scales ([`crate::time_step`]): density
-    /// 0.01 ρ0, energy 1e-3 u_iv (PHYSICS.md), stress 1 Y on the von Mises norm (the stress
+    /// 0.01 ρ0, energy 1e-3 u_iv (docs/physics.md), stress 1 Y on the von Mises norm (the stress
     /// increment of a step is bounded by C (‖S‖ + Y); ARCHITECTURE.md, "Time step").
     /// `density_floor` ρ0 is also the lowest density a material with a ρ0 is integrated to
     /// (after every stage): continuity can otherwise drive ρ through zero in freely
@@ -156,7 +156,7 @@ pub struct RunConfig {
     pub density_floor: f64,
     pub energy_floor: f64,
     pub stress_floor: f64,
-    /// The largest change of D^(1/3) in one step, if any (PHYSICS.md's 0.1); none by default:
+    /// The largest change of D^(1/3) in one step, if any (docs/physics.md's 0.1); none by default:
     /// the growth is integrated exactly at the activated count ([`crate::time_step`]), and a
     /// cap changed the seed impact's damaged mass by less than its resolution
     /// (ARCHITECTURE.md, "Time step").

@@ -1,5 +1,5 @@
 //! Particle lattices: the simple cubic lattice the seed's particle counts come from
-//! (PHYSICS.md, "The seed's scenarios": N ρ0 Δx³ per particle).
+//! (docs/physics.md, "The seed's scenarios": N ρ0 Δx³ per particle).
 
 use crate::particles::{ParticleInit, Particles};
 use nalgebra::Vector3;
@@ -40,7 +40,7 @@ pub fn sphere_points(centre: Vector3<f64>, radius: f64, dx: f64) -> Vec<Vector3<
 pub struct Uniform {
     /// Lattice spacing Δx (m); each particle gets mass ρ Δx³.
     pub dx: f64,
-    /// h/Δx (1.2 for the cubic spline, PHYSICS.md).
+    /// h/Δx (1.2 for the cubic spline, docs/physics.md).
     pub h_over_dx: f64,
     pub density: f64,
     pub energy: f64,
@@ -51,7 +51,7 @@ pub struct Uniform {
 
 impl Uniform {
     /// Unstressed material 0 of body 0 at rest with u = 0 and h = 1.2 Δx (the cubic spline's
-    /// ratio, PHYSICS.md): the set-up of most single-body tests.
+    /// ratio, docs/physics.md): the set-up of most single-body tests.
     pub fn at_rest(dx: f64, density: f64) -> Self {
         Self { dx, h_over_dx: 1.2, density, energy: 0.0, velocity: Vector3::zeros(), material: 0, body: 0 }
     }

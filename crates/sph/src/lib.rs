@@ -1,5 +1,5 @@
 //! `sph`: a pure 3D smoothed-particle-hydrodynamics solver for elastic-plastic solids and
-//! fluids, after Maindl et al. (2013), with the choices of the project's PHYSICS.md.
+//! fluids, after Maindl et al. (2013), with the choices of the project's docs/physics.md.
 //!
 //! Particles in, particles out: no I/O, no async. f64 and SI units throughout. Loops run
 //! in parallel with rayon in gather form, every reduction in a fixed order, so results are

@@ -1,5 +1,5 @@
 //! Neighbour search: a cell list whose pair set equals brute force under the pair rule of
-//! PHYSICS.md — a and b (a ≠ b) interact when r_ab < 2 h_ab, h_ab = (h_a + h_b)/2.
+//! docs/physics.md — a and b (a ≠ b) interact when r_ab < 2 h_ab, h_ab = (h_a + h_b)/2.
 //!
 //! Cells have an edge of at least 2 h_max, so every partner lies in the 27 cells around a
 //! particle. A few particles with a much larger h (the one-particle bullet of the seed's

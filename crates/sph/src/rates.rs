@@ -1,4 +1,4 @@
-//! The right-hand side: time derivatives of every evolved field (PHYSICS.md, "Equations").
+//! The right-hand side: time derivatives of every evolved field (docs/physics.md, "Equations").
 //!
 //! One evaluation is two passes:
 //! 1. per particle, per material range (dispatch outside the loop): EOS → P, c; damage

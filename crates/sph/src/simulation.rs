@@ -425,11 +425,11 @@ impl Simulation {
                     *s = rheology.plastic_return(s, &state, mode);
                 });
         }
-        // Continuity in PHYSICS.md's form changes ρ_a at the rate of its neighbours' mass, so
+        // Continuity in docs/physics.md's form changes ρ_a at the rate of its neighbours' mass, so
         // a particle whose ρ_a lags its neighbourhood (ice beside basalt) reaches ρ = 0 in
         // finite time in a free expansion, where material without tension does not resist
         // (`tests/free_expansion.rs`). The density is kept at or above `density_floor` ρ0,
-        // the scale PHYSICS.md's rate limit already resolves ρ to (ARCHITECTURE.md,
+        // the scale docs/physics.md's rate limit already resolves ρ to (ARCHITECTURE.md,
         // "Deviations"). A non-finite density fails the comparison and is reported below.
         for (mat, range) in self.materials.iter().zip(&self.ranges) {
             if let Some(rho0) = mat.eos.reference_density() {

@@ -1,6 +1,6 @@
 //! Conservation through an oblique collision of two elastic basalt spheres.
 //!
-//! PHYSICS.md ("Equations") builds the scheme to conserve: pair forces are exactly
+//! docs/physics.md ("Equations") builds the scheme to conserve: pair forces are exactly
 //! antisymmetric (linear momentum to rounding), and the energy equation is the conjugate of
 //! the momentum equation (total energy to time-stepping error, with the artificial
 //! viscosity's heating booked into u). Angular momentum is not exact once S ≠ 0: the pair
@@ -17,7 +17,7 @@
 //! What happens (measured): contact from ~20 µs; at the deepest compression (~195 µs) the
 //! kinetic energy is down to about a quarter; the spheres swing apart to a relative speed
 //! of ~70 m/s but do not separate: without fracture (the damage model is not in yet) the
-//! Tillotson tension and the shear stiffness across the contact weld them (PHYSICS.md notes
+//! Tillotson tension and the shear stiffness across the contact weld them (docs/physics.md notes
 //! the same gluing for materials that do not fracture), so the pair stretches to 2.14 R
 //! between centres and comes back. The run ends at 400 µs, in the second approach
 //! (E_kin is then at 0.17 of its initial value).
@@ -47,14 +47,14 @@ use std::sync::OnceLock;
 const DX: f64 = 0.01;
 /// Sphere radius in Δx (1021 lattice particles per sphere).
 const RADIUS: f64 = 6.2;
-/// h/Δx (PHYSICS.md: 1.2 for the cubic spline).
+/// h/Δx (docs/physics.md: 1.2 for the cubic spline).
 const H_OVER_DX: f64 = 1.2;
 /// Relative speed (m/s).
 const SPEED: f64 = 100.0;
 /// End of the run (s): through the first compression (~190 µs), the swing apart and into the
 /// second approach.
 const T_END: f64 = 400e-6;
-/// |Σ m v(t) − Σ m v(0)| / Σ m|v|. The pair forces are exactly antisymmetric (PHYSICS.md,
+/// |Σ m v(t) − Σ m v(0)| / Σ m|v|. The pair forces are exactly antisymmetric (docs/physics.md,
 /// "Pairs"), so only rounding moves the total: sums of ~60 terms per particle, relative
 /// error ~1e-16 each, over ~1450 steps.
 const MOMENTUM_TOLERANCE: f64 = 1e-12;

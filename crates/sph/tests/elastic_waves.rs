@@ -1,5 +1,5 @@
 //! Plane compression waves in basalt: the longitudinal speed of an elastic solid and the bulk
-//! speed of a fluid (PHYSICS.md, "Equations": Hooke + Jaumann for S, the Tillotson EOS for
+//! speed of a fluid (docs/physics.md, "Equations": Hooke + Jaumann for S, the Tillotson EOS for
 //! P).
 //!
 //! Set-up. A slab of basalt on the simple cubic lattice, periodic along all three axes. The

@@ -1,4 +1,4 @@
-//! The Grady–Kipp damage model as PHYSICS.md ("Fracture") fixes it: explicit Weibull
+//! The Grady–Kipp damage model as docs/physics.md ("Fracture") fixes it: explicit Weibull
 //! flaws, activation by the largest principal strain, growth at 0.4 c_L / R_s up to
 //! n_act/n_flaws, and the (1 − D) reduction of tension and shear.
 

@@ -1,6 +1,6 @@
 //! Free expansion of strengthless material across a material interface: the density floor.
 //!
-//! Continuity in PHYSICS.md's form, dρ_a/dt = Σ_b m_b v_ab · ∇_a W_ab, changes ρ_a at the rate
+//! Continuity in docs/physics.md's form, dρ_a/dt = Σ_b m_b v_ab · ∇_a W_ab, changes ρ_a at the rate
 //! of the neighbours' mass, not of ρ_a itself: in a homologous expansion v = x/τ it is
 //! −3 ρ̃_a/τ' with ρ̃_a the kernel sum of the neighbours' masses. Where that sum exceeds the
 //! particle's own density, as for an ice particle beside basalt (2.9 times its mass per

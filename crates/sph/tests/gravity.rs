@@ -1,4 +1,4 @@
-//! Self-gravity (PHYSICS.md, "Self-gravity"): the tree against direct summation, the
+//! Self-gravity (docs/physics.md, "Self-gravity"): the tree against direct summation, the
 //! potential energy of a uniform sphere, a Kepler orbit, momentum and energy with gravity on,
 //! and bit-identical results for 1 and 2 threads.
 
@@ -34,7 +34,7 @@ impl Set {
 /// A clustered random set of `n` particles (seeded): four Plummer (1911) spheres of different
 /// scale radii (0.5–3 m), masses and particle masses, centred at random in a 20 m box, plus a
 /// uniform background holding a fifth of the particles and a tenth of the mass. Each particle
-/// gets the SPH smoothing length of its local density, h = 1.2 (m/ρ)^(1/3) (PHYSICS.md's
+/// gets the SPH smoothing length of its local density, h = 1.2 (m/ρ)^(1/3) (docs/physics.md's
 /// 1.2 Δx with Δx = (m/ρ)^(1/3)), so the softening reaches about 58 neighbours as in a run.
 /// Total mass 1e12 kg (relative errors do not depend on it).
 fn clustered(n: usize, seed: u64) -> Set {
@@ -459,7 +459,7 @@ fn momentum_is_conserved_to_the_tree_accuracy() {
 /// Kinetic + internal + gravitational energy with gravity on.
 ///
 /// With h fixed, direct summation's force is exactly −∇ of ½ Σ m Φ (the pair law is the
-/// gradient of the pair potential; PHYSICS.md's energy equation books the SPH work and the
+/// gradient of the pair potential; docs/physics.md's energy equation books the SPH work and the
 /// viscous heating into u), so the total moves by the integrator's error alone, which falls
 /// at the integrator's second order: halving every step must divide the largest error by at least 3.
 /// (2² = 4 is reached only for small steps: the artificial viscosity switches on and off

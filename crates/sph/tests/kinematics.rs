@@ -49,7 +49,7 @@ fn sim_without_correction(sim: &Simulation) -> Simulation {
 
 /// Rigid rotation v = ω ẑ × x, positions advanced exactly, S advanced by Heun's method
 /// with the solver's stress rate. After a 45° turn S must equal Q S₀ Qᵀ; for
-/// S₀ = diag(s, −s, 0) that is S_xy = +s (PHYSICS.md's sign check). The components of
+/// S₀ = diag(s, −s, 0) that is S_xy = +s (docs/physics.md's sign check). The components of
 /// Q S Qᵀ turn at twice the material's rate, so Heun's phase error is (2ω dt)³/6 per step,
 /// (π/3)(ω dt)² over the 45° turn: 1.05e-6 at ω dt = 1e-3, 2.6e-7 at the 5e-4 used here,
 /// inside the 1e-6 bound.

@@ -1,4 +1,4 @@
-//! The cell-list neighbour search equals brute force under the pair rule of PHYSICS.md
+//! The cell-list neighbour search equals brute force under the pair rule of docs/physics.md
 //! (r_ab < 2 h_ab, h_ab = (h_a + h_b)/2), for random particles with varied h, with and
 //! without periodic boundaries. Equality is exact: both apply the same rule to the same
 //! floating-point separations.

@@ -62,7 +62,7 @@ fn below_yield_stress_is_untouched() {
     assert_eq!(plastic.particles().stress, elastic.particles().stress);
 }
 
-/// Molten material (u ≥ u_melt) carries no deviatoric stress (PHYSICS.md: μ ← 0).
+/// Molten material (u ≥ u_melt) carries no deviatoric stress (docs/physics.md: μ ← 0).
 #[test]
 fn molten_material_has_no_shear_stress() {
     let u_melt = match common::basalt().rheology {

@@ -1,5 +1,5 @@
 //! A rigidly spinning elastic sphere: the Jaumann rate and the linear-consistency correction
-//! of ∇v (PHYSICS.md, "Equations") against the conservation of angular momentum.
+//! of ∇v (docs/physics.md, "Equations") against the conservation of angular momentum.
 //!
 //! The momentum equation's pair forces are antisymmetric but, once S ≠ 0, not central, so
 //! SPH with strength conserves linear momentum to rounding but angular momentum only to
@@ -37,7 +37,7 @@ const DX: f64 = 0.01;
 const RADIUS: f64 = 8.0;
 /// Surface speed as a fraction of the longitudinal sound speed (ω = 0.06 c_L/R).
 const SPIN: f64 = 0.06;
-/// |Σ m v(t) − Σ m v(0)| / Σ m|v|: the pair forces are exactly antisymmetric (PHYSICS.md,
+/// |Σ m v(t) − Σ m v(0)| / Σ m|v|: the pair forces are exactly antisymmetric (docs/physics.md,
 /// "Pairs"), so only rounding moves the total momentum: each step adds sums of ~60 pair
 /// terms per particle with relative error ~1e-16, over ~5000 steps.
 const MOMENTUM_TOLERANCE: f64 = 1e-12;

@@ -75,7 +75,7 @@ const TOL_RHO_STAR_RIGHT: f64 = 0.05;
 const SHOCK_TOL_IN_H: f64 = 2.0;
 const MIN_L1_RATIO: f64 = 1.3;
 
-/// h/Δx of the left state, above PHYSICS.md's 1.2 for the cubic spline. Variable h keeps
+/// h/Δx of the left state, above docs/physics.md's 1.2 for the cubic spline. Variable h keeps
 /// h ∝ ρ^(−1/3), which tracks the particle spacing under isotropic compression, but the
 /// tube's flow is planar: the left gas expands by ρ_L/ρ*_L = 2.35 along x alone, so its
 /// layers end 2.35 Δx apart while h grows only 2.35^(1/3) = 1.33×, and the spacing along x
@@ -89,7 +89,7 @@ const MIN_L1_RATIO: f64 = 1.3;
 /// η = 1.6 the spacing along x stays below 1.10 h, where the normalisation is 0.97.
 const ETA_LEFT: f64 = 1.6;
 /// The right state is only compressed along x (its spacing along x falls to 0.5 h), so it
-/// keeps PHYSICS.md's 1.2. That also keeps the largest h, which sets the neighbour grid's
+/// keeps docs/physics.md's 1.2. That also keeps the largest h, which sets the neighbour grid's
 /// cells, the cross-section and so the run time, at its value for η = 1.2 throughout.
 const ETA_RIGHT: f64 = 1.2;
 
@@ -329,7 +329,7 @@ fn stretched_gradient_normalisation(eta: f64, stretch: f64) -> f64 {
 #[test]
 fn stretched_lattice_needs_a_larger_h() {
     let stretch = LEFT.density / RHO_STAR_LEFT;
-    // Unstretched, PHYSICS.md's η = 1.2 is consistent to 2%.
+    // Unstretched, docs/physics.md's η = 1.2 is consistent to 2%.
     assert!((stretched_gradient_normalisation(1.2, 1.0) - 1.0).abs() < 0.02);
     let at_1_2 = stretched_gradient_normalisation(1.2, stretch);
     let at_1_6 = stretched_gradient_normalisation(ETA_LEFT, stretch);
@@ -400,7 +400,7 @@ fn shock_position(p: &Particles, bin: f64, rho_star_right: f64) -> f64 {
 }
 
 /// Replaces the assigned densities by the SPH summation ρ_a = Σ_b m_b W_ab (self term
-/// included, pair rule of PHYSICS.md), normalised by its value on the uniform lattice of
+/// included, pair rule of docs/physics.md), normalised by its value on the uniform lattice of
 /// the particle's own state (`eta[a]` = h/Δx there), so that both states away from the
 /// diaphragms keep Sod's densities exactly; then sets h_a = η_a (m_a/ρ_a)^(1/3), the
 /// relation variable h keeps.
@@ -602,7 +602,7 @@ fn check(f: &Figures) {
     );
 }
 
-/// α_max of the switch: the run's α (PHYSICS.md's 1).
+/// α_max of the switch: the run's α (docs/physics.md's 1).
 fn config_alpha_max() -> f64 {
     RunConfig::default().av_alpha
 }

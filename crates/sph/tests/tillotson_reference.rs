@@ -3,9 +3,9 @@
 //!
 //! Rows compared, and why:
 //! - `formula_raw` for P: the published branches without clamps, which is the tension-allowed
-//!   form PHYSICS.md ("Tillotson EOS") prescribes. Its analytic cs is compared only outside the
+//!   form docs/physics.md ("Tillotson EOS") prescribes. Its analytic cs is compared only outside the
 //!   partial-vaporisation band, where it is the thermodynamic c² of the pressure actually used;
-//!   inside the band it is SWIFT's interpolated c², which PHYSICS.md rejects.
+//!   inside the band it is SWIFT's interpolated c², which docs/physics.md rejects.
 //! - `formula_raw_numeric_cs` for cs: the thermodynamic c² by central differences, which is
 //!   what collide computes analytically.
 //! - `miluphcuda_pressure.cu` for P with the cold-expansion cut-off ρ_limit = 0.9 switched on.
@@ -196,7 +196,7 @@ fn sound_speed_matches_formula_raw_outside_the_partial_vaporisation_band() {
 }
 
 /// The table's region labels as `Tillotson::region` names them: `reference_eta1` marks the
-/// points at ρ = ρ0 exactly, which belong to the compressed form (PHYSICS.md: "ρ ≥ ρ0");
+/// points at ρ = ρ0 exactly, which belong to the compressed form (docs/physics.md: "ρ ≥ ρ0");
 /// `full_vaporisation` is our `Vaporised`; the other labels are our names. An unknown label
 /// fails the test, so that a new table is read on purpose.
 fn region_of_label(label: &str) -> TillotsonRegion {

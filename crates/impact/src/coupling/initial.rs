@@ -1,5 +1,5 @@
 //! Bodies and resolution: from an [`ImpactSpec`] and its [`ImpactGeometry`] to the scenario
-//! of an SPH run (DESIGN.md, "Data flow": `ImpactGeometry --> InitialConditions`).
+//! of an SPH run (ARCHITECTURE.md, "Data flow": `ImpactGeometry --> InitialConditions`).
 //!
 //! # Bodies
 //!
@@ -26,7 +26,7 @@
 //!
 //! # Resolution
 //!
-//! The same lattice spacing Δx in both bodies (PHYSICS.md: one spacing per run), chosen so
+//! The same lattice spacing Δx in both bodies (docs/physics.md: one spacing per run), chosen so
 //! that the bodies' volumes hold the requested total N = [`DEFAULT_PARTICLES`] (simple cubic:
 //! N ≈ (V_t + V_p)/Δx³). The smaller body needs at least [`DEFAULT_MIN_PARTICLES`] = 50
 //! particles: with fewer its radius spans less than ~2.3 Δx, below the 2h = 2.4 Δx kernel
@@ -50,7 +50,7 @@
 //!   collisions are at a few v_esc, subsonic against the bodies' sound speed, where a fixed
 //!   α = 1 turns most of the impact energy into heat (ARCHITECTURE.md, "Deviations"; the
 //!   `gravity_*_quick` scenarios use it for the same reason). Collisions with a body in the
-//!   strength regime keep PHYSICS.md's fixed α = 1, β = 2, as the seed's impacts do.
+//!   strength regime keep docs/physics.md's fixed α = 1, β = 2, as the seed's impacts do.
 //! - The end time is `end_time_factor` (default [`DEFAULT_END_TIME_FACTOR`] = 5) collision
 //!   times τ = (R_t + R_p)/v_imp after first contact, at physical size. The aggregate
 //!   analysis is by energy, not by separation: an escaping fragment is unbound as soon as it

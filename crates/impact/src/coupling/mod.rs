@@ -1,5 +1,5 @@
 //! The coupling: an N-body encounter record in, the bodies that leave the encounter out, in
-//! the record's frame and units (issue 5; DESIGN.md, "Data flow").
+//! the record's frame and units (issue 5; ARCHITECTURE.md, "Data flow").
 //!
 //! ```text
 //! ImpactSpec --ImpactGeometry--> plan: no contact | scaling law | SPH scenario   (initial.rs)

@@ -1,5 +1,5 @@
 //! Post-collision bodies: the bound aggregates of the SPH run's final state, in the
-//! record's frame and units (DESIGN.md, "Data flow": `Aggregates --> PostCollisionBodies`).
+//! record's frame and units (ARCHITECTURE.md, "Data flow": `Aggregates --> PostCollisionBodies`).
 //!
 //! # Which aggregates
 //!

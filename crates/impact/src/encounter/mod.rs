@@ -1,5 +1,5 @@
 //! Encounter records in: what a REBOUND user hands over about two bodies at a collision or
-//! close encounter, parsed, checked and turned into an [`ImpactSpec`] in SI (DESIGN.md,
+//! close encounter, parsed, checked and turned into an [`ImpactSpec`] in SI (ARCHITECTURE.md,
 //! "Data flow": `EncounterRecord --validate--> ImpactSpec`).
 //!
 //! - `record.rs`: the raw, lenient serde types ([`EncounterRecord`]) and unknown-key warnings;

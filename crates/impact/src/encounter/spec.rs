@@ -54,7 +54,7 @@ pub struct LayerSpec {
     pub mass_fraction: f64,
 }
 
-/// The material a body's water is counted in (PHYSICS.md, "Fragments, aggregates and
+/// The material a body's water is counted in (docs/physics.md, "Fragments, aggregates and
 /// water": water is the mass of water-ice material).
 pub const WATER_MATERIAL: &str = "ice";
 

@@ -158,7 +158,7 @@ impl Eos {
     }
 
     /// The uncompressed density ρ0, where the model has one. Sets the density floor of the
-    /// time-step rate limit (PHYSICS.md, "Time integration").
+    /// time-step rate limit (docs/physics.md, "Time integration").
     pub fn reference_density(&self) -> Option<f64> {
         match self {
             Eos::Tillotson(t) => Some(t.rho0),
@@ -168,7 +168,7 @@ impl Eos {
         }
     }
 
-    /// The energy scale of the rate limit on u (PHYSICS.md: 1e-3 u_iv for Tillotson); None
+    /// The energy scale of the rate limit on u (docs/physics.md: 1e-3 u_iv for Tillotson); None
     /// where the model has no natural energy scale and the Courant limit alone governs u.
     pub fn energy_scale(&self) -> Option<f64> {
         match self {

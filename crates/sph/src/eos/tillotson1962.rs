@@ -1,6 +1,6 @@
 //! The Tillotson (1962) equation of state in the form of Melosh (1989), "Impact Cratering",
 //! appendix II, as the seed writes it (eqs. Pl and Ph), with the region logic of
-//! PHYSICS.md ("Tillotson EOS"): the compressed/cold form P_c where ρ ≥ ρ0 or u < u_iv, the
+//! docs/physics.md ("Tillotson EOS"): the compressed/cold form P_c where ρ ≥ ρ0 or u < u_iv, the
 //! expanded form P_e where u > u_cv, and a linear blend in u between them, both evaluated
 //! at the actual (ρ, u).
 //!
@@ -12,7 +12,7 @@
 use super::PressureSoundSpeed;
 use serde::{Deserialize, Serialize};
 
-/// Tillotson parameters (SI). `tillotson_mu` in the code below is η − 1 (PHYSICS.md's names).
+/// Tillotson parameters (SI). `tillotson_mu` in the code below is η − 1 (docs/physics.md's names).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Tillotson {
@@ -84,7 +84,7 @@ impl Tillotson {
         }
     }
 
-    /// The floor of the sound speed, c_min = 0.01 sqrt(A/ρ0) (PHYSICS.md).
+    /// The floor of the sound speed, c_min = 0.01 sqrt(A/ρ0) (docs/physics.md).
     pub fn sound_speed_floor(&self) -> f64 {
         0.01 * (self.a_bulk / self.rho0).sqrt()
     }

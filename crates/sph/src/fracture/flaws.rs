@@ -1,4 +1,4 @@
-//! Explicit Weibull flaws (Benz & Asphaug 1995, sec. 3.3; PHYSICS.md "Fracture").
+//! Explicit Weibull flaws (Benz & Asphaug 1995, sec. 3.3; docs/physics.md "Fracture").
 //!
 //! For a body of a fracturing material with N particles and volume V, n_f = ⌊N ln N⌋ flaws
 //! get thresholds ε_j = (j/(k V))^(1/m), j = 1..n_f, each given to a particle drawn at random;

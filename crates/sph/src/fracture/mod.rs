@@ -1,5 +1,5 @@
 //! Brittle fracture: the Grady & Kipp (1980) continuum damage model with Weibull flaws, as
-//! Benz & Asphaug (1994, 1995) implemented it in SPH, with the details PHYSICS.md
+//! Benz & Asphaug (1994, 1995) implemented it in SPH, with the details docs/physics.md
 //! ("Fracture") fixes.
 //!
 //! Each particle carries explicit flaws (activation strains, ascending), the number of them

@@ -1,4 +1,4 @@
-//! Self-gravity (PHYSICS.md, "Self-gravity"): the gravitational acceleration and potential of
+//! Self-gravity (docs/physics.md, "Self-gravity"): the gravitational acceleration and potential of
 //! every particle, from all the others, softened with the SPH kernel.
 //!
 //! # The pair law
@@ -6,7 +6,7 @@
 //! A particle's mass is spread as the density estimate spreads it, m W(r, h); the field of
 //! that distribution is Newton's beyond the kernel support and softened inside it
 //! ([`price_monaghan2007`] derives the forms). Particle b acts on a with h_ab = (h_a + h_b)/2,
-//! the pair rule of every SPH pair term (PHYSICS.md, "Conventions"), so the pair force is
+//! the pair rule of every SPH pair term (docs/physics.md, "Conventions"), so the pair force is
 //! exactly antisymmetric and direct summation conserves momentum to rounding:
 //!
 //!   a_a = −G Σ_b m_b g(r_ab/h_ab)/h_ab² x̂_ab   (g = q⁻² for q ≥ 2: Newton),

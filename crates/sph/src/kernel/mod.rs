@@ -1,6 +1,6 @@
 //! Smoothing kernels.
 //!
-//! Convention (PHYSICS.md, "Conventions"): `h` is half the kernel support, W(r, h) = 0 for
+//! Convention (docs/physics.md, "Conventions"): `h` is half the kernel support, W(r, h) = 0 for
 //! r ≥ 2h. Pairs use h_ab = (h_a + h_b)/2 and W_ab = W(r_ab, h_ab), so every pair term is
 //! exactly antisymmetric.
 
@@ -74,7 +74,7 @@ impl Kernel {
     }
 
     /// The smoothing length in units of the lattice spacing that gives about 58 neighbours
-    /// on a simple cubic lattice (PHYSICS.md: 1.2 Δx for the cubic spline, 1.55 Δx for
+    /// on a simple cubic lattice (docs/physics.md: 1.2 Δx for the cubic spline, 1.55 Δx for
     /// Wendland C2).
     pub fn h_over_dx(self) -> f64 {
         match self {

@@ -6,7 +6,7 @@
 //! Sign: the seed prints the rotation terms as S R − R S, which turns the stress against the
 //! material. Benz & Asphaug (1994) write S^{αγ}R^{βγ} + S^{βγ}R^{αγ}, which is R S − S R
 //! with R antisymmetric. Check: rigid rotation v = ω ẑ × x gives R = ω[[0,−1],[1,0]] in the
-//! x–y block, and S₀ = diag(s, −s, 0) must reach S_xy = +s after a 45° turn (PHYSICS.md).
+//! x–y block, and S₀ = diag(s, −s, 0) must reach S_xy = +s after a 45° turn (docs/physics.md).
 
 use nalgebra::Matrix3;
 

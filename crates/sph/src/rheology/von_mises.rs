@@ -1,6 +1,6 @@
 //! The von Mises yield criterion as a return onto the yield surface.
 //!
-//! Radial return (PHYSICS.md default; the standard plasticity return, Wilkins 1964):
+//! Radial return (docs/physics.md default; the standard plasticity return, Wilkins 1964):
 //! S ← f S with f = min[1, sqrt(2Y²/(3 S:S))], which puts sqrt(3/2 S:S) exactly on Y.
 //! The seed and Benz & Asphaug (1994) print f = min[1, 2Y²/(3 S:S)], the square of that,
 //! which over-relaxes past the surface and depends on the step; it is kept as an option.
