@@ -7,6 +7,7 @@
 //! and a pair uses their means.
 
 use crate::config::{RunConfig, ViscositySwitch};
+use crate::lanes::F64s;
 
 /// Π_ab and μ_ab (the latter is zero for receding pairs).
 #[inline]
@@ -24,6 +25,23 @@ pub fn pi_ab(
     }
     let av_mu = h_ab * v_dot_x / (r * r + 0.01 * h_ab * h_ab);
     ((-alpha * c_mean * av_mu + beta * av_mu * av_mu) / rho_mean, av_mu)
+}
+
+/// [`pi_ab`] of each lane, to the bit: (0, 0) where v_ab · x_ab ≥ 0.
+#[inline(always)]
+pub fn pi_ab_lanes(
+    v_dot_x: F64s,
+    r: F64s,
+    h_ab: F64s,
+    c_mean: F64s,
+    rho_mean: F64s,
+    alpha: F64s,
+    beta: F64s,
+) -> (F64s, F64s) {
+    let approaching = v_dot_x.lt(F64s::ZERO);
+    let av_mu = h_ab * v_dot_x / (r * r + 0.01 * h_ab * h_ab);
+    let pi = (-alpha * c_mean * av_mu + beta * av_mu * av_mu) / rho_mean;
+    (F64s::select(approaching, pi, F64s::ZERO), F64s::select(approaching, av_mu, F64s::ZERO))
 }
 
 /// dα_a/dt of the Morris & Monaghan (1997) switch, with Rosswog et al.'s (2000) bounded

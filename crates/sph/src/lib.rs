@@ -16,6 +16,7 @@ pub mod error;
 pub mod fracture;
 pub mod gravity;
 pub mod kernel;
+pub mod lanes;
 pub mod lattice;
 pub mod material;
 pub mod neighbours;

@@ -24,13 +24,14 @@ use crate::config::RunConfig;
 use crate::domain::Domain;
 use crate::equations::{
     self, artificial_viscosity::ArtificialViscosity, continuity::Continuity, momentum_energy::MomentumEnergy,
-    sym6, velocity_gradient::VelocityGradient, Off, Pair, PairTerm, Partner, Sums,
+    sym6, velocity_gradient::VelocityGradient, LaneSums, Off, Pair, PairTerm, Partner, Partners, Sums,
 };
 use crate::fracture::{
     active_flaws, damage_growth_rate, damaged_pressure, largest_principal_value, young_modulus, Fracture,
 };
 use crate::gravity::{self, Sources};
 use crate::kernel::Kernel;
+use crate::lanes::{F64s, LANES};
 use crate::material::Material;
 use crate::neighbours::NeighbourList;
 use crate::particles::{permute_field, Particles};
@@ -231,6 +232,36 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
     PassOne { pressure, sound_speed, local, partners, art_stress }
 }
 
+/// Up to [`LANES`] partners of particle `a` that pass the pair rule, with their separations,
+/// for one pass of [`PairPass::lanes`]; spare lanes hold a itself at zero separation.
+struct Staged {
+    a: usize,
+    b: [usize; LANES],
+    /// x_ab and r_ab².
+    x: [F64s; 3],
+    r2: F64s,
+}
+
+/// The vector instructions the pair loop is compiled for, found at run time so that one
+/// binary runs on any x86-64 machine at the speed it allows. Only speed differs: the lane
+/// arithmetic is IEEE-754 per lane on every one ([`crate::lanes`]).
+#[derive(Clone, Copy, Debug)]
+enum Isa {
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    Baseline,
+}
+
+impl Isa {
+    fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            return Isa::Avx2;
+        }
+        Isa::Baseline
+    }
+}
+
 /// What the pair pass reads.
 struct PairPass<'a> {
     p: &'a Particles,
@@ -240,25 +271,48 @@ struct PairPass<'a> {
     domain: &'a Domain,
     /// Whether no axis is periodic (x_ab is then the plain difference).
     open: bool,
+    isa: Isa,
 }
 
 impl PairPass<'_> {
     /// Every particle's rates, with the optional pair terms `art_stress` and `xsph` (each
-    /// either its term or [`Off`]): one monomorphised loop per combination.
+    /// either its term or [`Off`]): one monomorphised loop per combination, compiled for the
+    /// widest vector instructions the machine has ([`Isa`]; the results are the same bits on
+    /// every one).
     fn rates<A: PairTerm + Sync, X: PairTerm + Sync>(&self, art_stress: &A, xsph: &X) -> Vec<ParticleRate> {
-        (0..self.p.len()).into_par_iter().map(|a| self.particle(a, self.sums(a, art_stress, xsph))).collect()
+        (0..self.p.len())
+            .into_par_iter()
+            .map(|a| {
+                let sums = match self.isa {
+                    #[cfg(target_arch = "x86_64")]
+                    // SAFETY: `Isa::Avx2` is only ever `Isa::detect`'s finding on this machine.
+                    Isa::Avx2 => unsafe { self.sums_avx2(a, art_stress, xsph) },
+                    Isa::Baseline => self.sums(a, art_stress, xsph),
+                };
+                self.particle(a, sums)
+            })
+            .collect()
     }
 
-    /// Particle a's sums over its partners within 2 h_ab, every term in the fixed order.
+    /// [`PairPass::sums`] compiled with AVX2, where the four lanes are one register.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn sums_avx2<A: PairTerm, X: PairTerm>(&self, a: usize, art_stress: &A, xsph: &X) -> Sums {
+        self.sums(a, art_stress, xsph)
+    }
+
+    /// Particle a's sums over its partners within 2 h_ab: the partners that pass the pair
+    /// rule are taken [`LANES`] at a time in index order, and every term adds in the fixed
+    /// order of [`PairPass::lanes`].
     #[inline(always)]
     fn sums<A: PairTerm, X: PairTerm>(&self, a: usize, art_stress: &A, xsph: &X) -> Sums {
-        let kernel: Kernel = self.cfg.kernel;
         let me = &self.one.partners[a];
         let ha = me.h;
         let [xa, ya, za] = me.pos;
-        let [vxa, vya, vza] = me.vel;
-        let inv_ha = 1.0 / ha;
-        let mut sums = Sums::default();
+        let mut sums = LaneSums::default();
+        let mut count = 0;
+        let mut next = Staged { a, b: [a; LANES], x: [F64s::ZERO; 3], r2: F64s::ZERO };
+        let mut n = 0;
         for &b in self.candidates.neighbours(a) {
             let b = b as usize;
             let nb = &self.one.partners[b];
@@ -270,36 +324,73 @@ impl PairPass<'_> {
             };
             let r2 = dx * dx + dy * dy + dz * dz;
             let h_ab = 0.5 * (ha + nb.h);
-            if r2 >= 4.0 * h_ab * h_ab {
-                continue;
+            // Staged in the next free lane always, kept (the lane taken) only if the pair
+            // interacts: no branch on the pair rule.
+            next.b[n] = b;
+            next.x[0].0[n] = dx;
+            next.x[1].0[n] = dy;
+            next.x[2].0[n] = dz;
+            next.r2.0[n] = r2;
+            n += usize::from(r2 < 4.0 * h_ab * h_ab);
+            if n == LANES {
+                self.lanes(&next, art_stress, xsph, &mut sums);
+                count += LANES as u32;
+                n = 0;
             }
-            let r = r2.sqrt();
-            // h_ab = h_a exactly when the two are equal (the common case of one spacing).
-            let inv_h = if nb.h == ha { inv_ha } else { 1.0 / h_ab };
-            // ∇_a W_ab = F x_ab.
-            let f = if r > 0.0 {
-                let inv_h2 = inv_h * inv_h;
-                kernel.shape_derivative(r * inv_h) * inv_h2 * inv_h2 / r
-            } else {
-                0.0
-            };
-            let grad = [dx * f, dy * f, dz * f];
-            let v = [vxa - nb.vel[0], vya - nb.vel[1], vza - nb.vel[2]];
-            let v_dot_grad = v[0] * grad[0] + v[1] * grad[1] + v[2] * grad[2];
-            let pair = Pair { a, b, me, nb, x: [dx, dy, dz], r, h_ab, inv_h, grad, v, v_dot_grad };
-            let mut force = [0.0; 3];
-            Continuity.pair(&pair, &mut force, &mut sums);
-            VelocityGradient.pair(&pair, &mut force, &mut sums);
-            MomentumEnergy.pair(&pair, &mut force, &mut sums);
-            ArtificialViscosity.pair(&pair, &mut force, &mut sums);
-            art_stress.pair(&pair, &mut force, &mut sums);
-            for (acc, f) in sums.acc.iter_mut().zip(force) {
-                *acc += f * nb.mass;
-            }
-            xsph.pair(&pair, &mut force, &mut sums);
-            sums.count += 1;
         }
-        sums
+        if n > 0 {
+            for l in n..LANES {
+                next.b[l] = a;
+                next.x[0].0[l] = 0.0;
+                next.x[1].0[l] = 0.0;
+                next.x[2].0[l] = 0.0;
+                next.r2.0[l] = 0.0;
+            }
+            self.lanes(&next, art_stress, xsph, &mut sums);
+            count += n as u32;
+        }
+        sums.total(count)
+    }
+
+    /// Adds the pairs of `staged` to `sums`, every term in the fixed order: continuity, the
+    /// velocity gradient and its correction matrix, momentum and energy, artificial
+    /// viscosity, artificial stress, (Σ m_b × the force), XSPH.
+    #[inline(always)]
+    fn lanes<A: PairTerm, X: PairTerm>(
+        &self,
+        staged: &Staged,
+        art_stress: &A,
+        xsph: &X,
+        sums: &mut LaneSums,
+    ) {
+        let kernel: Kernel = self.cfg.kernel;
+        let me = &self.one.partners[staged.a];
+        let nb = Partners::gather(&self.one.partners, &staged.b);
+        let x = staged.x;
+        let r = staged.r2.sqrt();
+        let h_ab = 0.5 * (me.h + nb.h);
+        let inv_h = 1.0 / h_ab;
+        // ∇_a W_ab = F x_ab, F = 0 at r = 0.
+        let inv_h2 = inv_h * inv_h;
+        let f = F64s::select(
+            r.gt(F64s::ZERO),
+            kernel.shape_derivative_lanes(r * inv_h) * inv_h2 * inv_h2 / r,
+            F64s::ZERO,
+        );
+        let grad = [x[0] * f, x[1] * f, x[2] * f];
+        let v = [me.vel[0] - nb.vel[0], me.vel[1] - nb.vel[1], me.vel[2] - nb.vel[2]];
+        let v_dot_grad = v[0] * grad[0] + v[1] * grad[1] + v[2] * grad[2];
+        let pair = Pair { a: staged.a, b: staged.b, me, nb: &nb, x, r, h_ab, inv_h, grad, v, v_dot_grad };
+        let mut force = [F64s::ZERO; 3];
+        Continuity.pair(&pair, &mut force, sums);
+        VelocityGradient.pair(&pair, &mut force, sums);
+        MomentumEnergy.pair(&pair, &mut force, sums);
+        ArtificialViscosity.pair(&pair, &mut force, sums);
+        art_stress.pair(&pair, &mut force, sums);
+        for (acc, f) in sums.acc.iter_mut().zip(force) {
+            *acc += f * nb.mass;
+        }
+        xsph.pair(&pair, &mut force, sums);
     }
 
     /// Particle a's rates from its sums: the corrected velocity gradient, the Hooke–Jaumann
@@ -347,13 +438,17 @@ impl PairPass<'_> {
 /// least all partners with r_ab < 2 h_ab at the current positions (a Verlet list built
 /// with a skin qualifies); the pair rule itself is applied here.
 pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rates {
+    evaluate_on(p, candidates, ctx, Isa::detect())
+}
+
+fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, isa: Isa) -> Rates {
     let one = pass_one(p, ctx);
     let cfg = ctx.config;
     let kernel = cfg.kernel;
     let art = cfg.artificial_stress.map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
     let domain = ctx.domain;
     let open = domain.periodic.iter().all(Option::is_none);
-    let pass = PairPass { p, candidates, one: &one, cfg, domain, open };
+    let pass = PairPass { p, candidates, one: &one, cfg, domain, open, isa };
     let art_term = art.map(|(cfg_as, w_dx)| equations::artificial_stress::ArtificialStress {
         tensors: one.art_stress.as_deref().expect("pass one computes R when artificial stress is on"),
         exponent: cfg_as.exponent,
@@ -379,4 +474,77 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rat
         None => Vec::new(),
     };
     Rates { particle, pressure: one.pressure, sound_speed: one.sound_speed, gravitational_potential }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{ArtificialStress, Xsph};
+    use crate::neighbours::CellGrid;
+    use crate::particles::ParticleInit;
+    use crate::simulation::Simulation;
+    use rand::{Rng, SeedableRng};
+
+    /// A jittered basalt block with random velocities and stresses, so that every pair term
+    /// (approaching and receding pairs, partners of other h) contributes.
+    fn stirred_block(config: RunConfig) -> Simulation {
+        let text = include_str!("../../../materials/basalt.toml");
+        let mut table: toml::Table = text.parse().unwrap();
+        table.remove("weibull_sets");
+        let basalt: Material = table.try_into().unwrap();
+        let mut rng = rand::rngs::StdRng::seed_from_u64(7);
+        let (dx, rho) = (0.1, 2700.0);
+        let mut p = Particles::default();
+        for i in 0..8 {
+            for j in 0..8 {
+                for k in 0..8 {
+                    let jitter = Vector3::from_fn(|_, _| rng.gen_range(-0.1..0.1) * dx);
+                    p.push(ParticleInit {
+                        pos: Vector3::new(i as f64, j as f64, k as f64) * dx + jitter,
+                        vel: Vector3::from_fn(|_, _| rng.gen_range(-50.0..50.0)),
+                        mass: rho * dx * dx * dx,
+                        density: rho * rng.gen_range(0.98..1.02),
+                        energy: rng.gen_range(0.0..1e4),
+                        h: 1.2 * dx * rng.gen_range(0.9..1.1),
+                        material: 0,
+                        body: 0,
+                    });
+                }
+            }
+        }
+        let mut sim = Simulation::new(p, vec![basalt], config, Domain::open()).unwrap();
+        for s in &mut sim.particles_mut().stress {
+            let m = Matrix3::from_fn(|_, _| rng.gen_range(-1e7..1e7));
+            *s = (m + m.transpose()) * 0.5;
+            *s -= Matrix3::identity() * (s.trace() / 3.0);
+        }
+        sim
+    }
+
+    #[test]
+    fn every_instruction_set_gives_the_same_bits() {
+        let configs = [
+            RunConfig::default(),
+            RunConfig {
+                artificial_stress: Some(ArtificialStress::default()),
+                xsph: Some(Xsph::default()),
+                ..RunConfig::default()
+            },
+        ];
+        for config in configs {
+            let sim = stirred_block(config);
+            let p = sim.particles();
+            let list = CellGrid::with_reach(&p.pos, &p.h, sim.domain(), 1.1).unwrap().neighbour_list();
+            let ctx = Context {
+                materials: sim.materials(),
+                ranges: sim.material_ranges(),
+                config: sim.config(),
+                domain: sim.domain(),
+            };
+            let baseline = evaluate_on(p, &list, &ctx, Isa::Baseline);
+            assert!(baseline.particle.iter().any(|r| r.max_av_mu > 0.0), "no approaching pair");
+            let detected = evaluate_on(p, &list, &ctx, Isa::detect());
+            assert_eq!(format!("{baseline:?}"), format!("{detected:?}"), "{:?}", Isa::detect());
+        }
+    }
 }

@@ -2,9 +2,10 @@
 //! [`crate::artificial_stress`]): m_b (R_a + R_b) f_abⁿ ∇_a W_ab in the momentum equation,
 //! f_ab = W(r_ab, h_ab)/W(Δx, h_ab).
 
-use super::{Pair, PairTerm, Sums};
+use super::{LaneSums, Pair, PairTerm};
 use crate::kernel::Kernel;
-use nalgebra::{Matrix3, Vector3};
+use crate::lanes::F64s;
+use nalgebra::Matrix3;
 
 pub struct ArtificialStress<'a> {
     /// R of every particle.
@@ -18,12 +19,16 @@ pub struct ArtificialStress<'a> {
 
 impl PairTerm for ArtificialStress<'_> {
     #[inline(always)]
-    fn pair(&self, pair: &Pair, force: &mut [f64; 3], _: &mut Sums) {
-        let fw = self.kernel.shape(pair.r * pair.inv_h) / self.w_dx;
-        let grad = Vector3::from(pair.grad);
-        let extra = (self.tensors[pair.a] + self.tensors[pair.b]) * grad * fw.powi(self.exponent);
-        force[0] += extra.x;
-        force[1] += extra.y;
-        force[2] += extra.z;
+    fn pair(&self, pair: &Pair, force: &mut [F64s; 3], _: &mut LaneSums) {
+        let fw = self.kernel.shape_lanes(pair.r * pair.inv_h) / self.w_dx;
+        let ra = &self.tensors[pair.a];
+        for l in 0..crate::lanes::LANES {
+            let r = ra + self.tensors[pair.b[l]];
+            let g = [pair.grad[0].0[l], pair.grad[1].0[l], pair.grad[2].0[l]];
+            let scale = fw.0[l].powi(self.exponent);
+            for (i, f) in force.iter_mut().enumerate() {
+                f.0[l] += (r[(i, 0)] * g[0] + r[(i, 1)] * g[1] + r[(i, 2)] * g[2]) * scale;
+            }
+        }
     }
 }

@@ -2,15 +2,16 @@
 //! M_a = −Σ_b V_b x_ab ⊗ ∇_a W_ab, whose inverse makes the gradient exact for linear fields
 //! (Bonet & Lok 1999; Schäfer et al. 2016; Maindl et al. 2013).
 
-use super::{Pair, PairTerm, Sums};
+use super::{LaneSums, Pair, PairTerm, Sums};
 use crate::config::RunConfig;
+use crate::lanes::F64s;
 use nalgebra::Matrix3;
 
 pub struct VelocityGradient;
 
 impl PairTerm for VelocityGradient {
     #[inline(always)]
-    fn pair(&self, pair: &Pair, _: &mut [f64; 3], sums: &mut Sums) {
+    fn pair(&self, pair: &Pair, _: &mut [F64s; 3], sums: &mut LaneSums) {
         let [dx, dy, dz] = pair.x;
         let v = pair.nb.volume;
         let (wx, wy, wz) = (pair.grad[0] * v, pair.grad[1] * v, pair.grad[2] * v);

@@ -7,6 +7,7 @@
 mod monaghan_lattanzio1985;
 mod wendland1995;
 
+use crate::lanes::F64s;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
@@ -76,6 +77,32 @@ impl Kernel {
     /// The smoothing length in units of the lattice spacing that gives about 58 neighbours
     /// on a simple cubic lattice (docs/physics.md: 1.2 Δx for the cubic spline, 1.55 Δx for
     /// Wendland C2).
+    /// [`Kernel::w`] of each lane, to the bit.
+    #[inline(always)]
+    pub fn w_lanes(self, r: F64s, h: F64s) -> F64s {
+        let q = r / h;
+        let norm = 1.0 / (h * h * h);
+        norm * self.shape_lanes(q)
+    }
+
+    /// [`Kernel::shape`] of each lane, to the bit.
+    #[inline(always)]
+    pub fn shape_lanes(self, q: F64s) -> F64s {
+        match self {
+            Kernel::CubicSpline => monaghan_lattanzio1985::w_lanes(q),
+            Kernel::WendlandC2 => wendland1995::w_lanes(q),
+        }
+    }
+
+    /// [`Kernel::shape_derivative`] of each lane, to the bit.
+    #[inline(always)]
+    pub fn shape_derivative_lanes(self, q: F64s) -> F64s {
+        match self {
+            Kernel::CubicSpline => monaghan_lattanzio1985::dw_dq_lanes(q),
+            Kernel::WendlandC2 => wendland1995::dw_dq_lanes(q),
+        }
+    }
+
     pub fn h_over_dx(self) -> f64 {
         match self {
             Kernel::CubicSpline => 1.2,
@@ -129,6 +156,20 @@ mod tests {
     }
 
     /// ∇_a W(x_ab) = −∇_b W(x_ba), bit for bit: the basis of exact momentum conservation.
+    #[test]
+    fn lane_shapes_are_the_scalar_shapes_to_the_bit() {
+        for k in KERNELS {
+            for i in 0..=700 {
+                let q = F64s::from_fn(|l| (4 * i + l) as f64 * 7.5e-4);
+                let (w, dw) = (k.shape_lanes(q), k.shape_derivative_lanes(q));
+                for l in 0..crate::lanes::LANES {
+                    assert_eq!(w.0[l].to_bits(), k.shape(q.0[l]).to_bits(), "{k:?} q={}", q.0[l]);
+                    assert_eq!(dw.0[l].to_bits(), k.shape_derivative(q.0[l]).to_bits(), "{k:?} q={}", q.0[l]);
+                }
+            }
+        }
+    }
+
     #[test]
     fn gradient_is_antisymmetric() {
         let x = Vector3::new(0.3, -0.41, 0.77);
