@@ -123,11 +123,12 @@ struct Part {
 const LANES: usize = 8;
 
 /// The most particles a group of [`Octree::field`] holds. Larger groups share one walk among
-/// more particles but judge cells at a box farther from most of them, so open more. On the
-/// two lattice bodies of the default encounter (16k particles, f64 sums, θ = 0.5) 8 took
-/// 0.067 s, 16 0.060 s, 32 0.048 s and 64 0.046 s per field (noisy to ~15 %); 32 keeps the
-/// box small for clustered debris.
-const GROUP_SIZE: u32 = 32;
+/// more particles but judge cells at a box farther from most of them, so open more (which
+/// also makes them more accurate). On the default encounter's two lattice bodies (20.7k
+/// particles, θ = 0.5, best of 15, f32 sums with AVX2) 32 took 0.034 s per build and field
+/// at rms 2.9e-4, 64 0.027–0.030 s at 2.3e-4, 128 0.027 s at 2.2e-4: at 32 the walk was
+/// half the time, at 64 the sums are three quarters of it.
+const GROUP_SIZE: u32 = 64;
 
 /// The frame of a group's sums: offsets from the group's centre in units of its size, masses
 /// in units of the total, so that single precision holds every term at its relative
@@ -429,30 +430,53 @@ impl Octree {
             }
         }
         lists.pad();
+        #[cfg(target_arch = "x86_64")]
+        let avx2 = std::is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let avx2 = false;
         let acc_unit = gravitational_constant * frame.mass * frame.inv_length * frame.inv_length;
         let pot_unit = gravitational_constant * frame.mass * frame.inv_length;
         for (t, f) in targets.iter().zip(out.iter_mut()) {
             let x = frame.offset(t);
             let h = (t[4] * frame.inv_length) as f32;
-            let (acc_c, pot_c) = cell_sum(&lists.cells.blocks, &x);
-            let (acc_f, pot_f) = newton_sum(&lists.far.blocks, &x);
-            let (acc_n, pot_n) = near_sum_for(kernel, &lists.near.blocks, &x, h);
-            *f = Field {
-                acceleration: (acc_c + acc_f + acc_n) * acc_unit,
-                potential: (pot_c + pot_f + pot_n) * pot_unit,
+            let (acc, pot) = match avx2 {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `avx2` is true only where the machine has AVX2.
+                true => unsafe { list_sums_avx2(kernel, lists, &x, h) },
+                _ => list_sums(kernel, lists, &x, h),
             };
+            *f = Field { acceleration: acc * acc_unit, potential: pot * pot_unit };
         }
     }
 }
 
+/// A target's field from its group's lists (the group's [`Frame`] and units, G = 1), in the
+/// fixed order cells, far particles, near particles.
+#[inline(always)]
+fn list_sums(kernel: Kernel, lists: &Lists, x: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+    let (acc_c, pot_c) = cell_sum(&lists.cells.blocks, x);
+    let (acc_f, pot_f) = newton_sum(&lists.far.blocks, x);
+    let (acc_n, pot_n) = near_sum_for(kernel, &lists.near.blocks, x, h);
+    (acc_c + acc_f + acc_n, pot_c + pot_f + pot_n)
+}
+
+/// [`list_sums`] compiled with AVX2, where a block's eight lanes are one register; the lane
+/// arithmetic is IEEE-754 per lane, so the bits are those of [`list_sums`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn list_sums_avx2(kernel: Kernel, lists: &Lists, x: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+    list_sums(kernel, lists, x, h)
+}
+
 /// Adds the lanes of a sum in lane order, in double precision.
-#[inline]
+#[inline(always)]
 fn lane_total(lanes: &[f32; LANES]) -> f64 {
     lanes.iter().fold(0.0, |s, &v| s + f64::from(v))
 }
 
 /// The multipole field of `cells` at offset `t` (the group's [`Frame`] and units, G = 1):
 ///   Φ = −[M/r + dᵀQd/(2r⁵)],   a = −[M d/r³ − Q d/r⁵ + (5/2) (dᵀQd) d/r⁷].
+#[inline(always)]
 fn cell_sum(cells: &[CellBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
     let (mut ax, mut ay, mut az, mut p) =
         ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
@@ -482,6 +506,7 @@ fn cell_sum(cells: &[CellBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
 
 /// Newton's field of the particles `bodies` at offset `t` (the group's [`Frame`] and
 /// units, G = 1).
+#[inline(always)]
 fn newton_sum(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
     let (mut ax, mut ay, mut az, mut p) =
         ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
@@ -537,6 +562,7 @@ fn near_sum(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector
 
 /// [`near_sum`] with the kernel fixed at compile time, so that its shapes' `match` folds away
 /// inside the lane loop.
+#[inline(always)]
 fn near_sum_for(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
     match kernel {
         Kernel::CubicSpline => near_sum(Kernel::CubicSpline, near, t, h),
