@@ -725,4 +725,44 @@ mod tests {
         let ratio = error(10.0) / error(20.0);
         assert!((6.5..9.5).contains(&ratio), "error ratio {ratio}");
     }
+
+    /// The AVX2 build of the list sums gives the bits of the baseline build: every cell,
+    /// far particle and near particle of a random set, for targets inside and around it.
+    #[test]
+    fn list_sums_are_the_same_bits_on_every_instruction_set() {
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            let mut rng = rand_pcg::Pcg64::seed_from_u64(9);
+            let n = 300;
+            let pos: Vec<Vector3<f64>> =
+                (0..n).map(|_| Vector3::from_fn(|_, _| rng.gen_range(-1.0..1.0))).collect();
+            let mass: Vec<f64> = (0..n).map(|_| rng.gen_range(0.5..2.0)).collect();
+            let h: Vec<f64> = (0..n).map(|_| rng.gen_range(0.05..0.3)).collect();
+            let tree = Octree::build(&Sources { pos: &pos, mass: &mass, h: &h }, 0.5, 8);
+            let frame =
+                Frame { centre: [0.1, -0.2, 0.3], inv_length: 0.7, mass: 300.0, inv_mass: 1.0 / 300.0 };
+            let mut lists = Lists::default();
+            for (node, m) in tree.nodes.iter().zip(&tree.multipoles) {
+                lists.push_cell(&frame, m, node.reach);
+            }
+            for b in &tree.bodies {
+                Lists::push_body(&mut lists.far, &frame, b);
+                Lists::push_body(&mut lists.near, &frame, b);
+            }
+            lists.pad();
+            for kernel in [Kernel::CubicSpline, Kernel::WendlandC2] {
+                for t in tree.bodies.iter().step_by(7) {
+                    let x = frame.offset(t);
+                    let h = (t[4] * frame.inv_length) as f32;
+                    let base = list_sums(kernel, &lists, &x, h);
+                    // SAFETY: the machine has AVX2 (checked above).
+                    let avx2 = unsafe { list_sums_avx2(kernel, &lists, &x, h) };
+                    assert_eq!(base.1.to_bits(), avx2.1.to_bits());
+                    for k in 0..3 {
+                        assert_eq!(base.0[k].to_bits(), avx2.0[k].to_bits());
+                    }
+                }
+            }
+        }
+    }
 }
