@@ -27,7 +27,8 @@ use crate::equations::{
     sym6, velocity_gradient::VelocityGradient, LaneSums, Off, Pair, PairTerm, Partner, Partners, Sums,
 };
 use crate::fracture::{
-    active_flaws, damage_growth_rate, damaged_pressure, largest_principal_value, young_modulus, Fracture,
+    active_flaws, damage_growth_rate, damaged_pressure, largest_principal_value, principal_value_bound,
+    young_modulus, Fracture,
 };
 use crate::gravity::{self, Sources};
 use crate::kernel::Kernel;
@@ -189,8 +190,14 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
             let mut damage_rate = 0.0;
             if let Some(fc) = fracture {
                 let thresholds = p.flaws.of(p.id[a]);
-                let sigma_max = largest_principal_value(&sigma);
-                active = active_flaws(thresholds, sigma_max, damage, fc.young_modulus, active);
+                // The next flaw activates at σ_max = ε_next (1 − D) E: below that the count
+                // cannot change, and the closed-form eigenvalue is only needed above its
+                // cheap upper bound.
+                let next = thresholds.get(active as usize).map(|&t| t * (1.0 - damage) * fc.young_modulus);
+                if next.is_some_and(|needed| principal_value_bound(&sigma) > needed) {
+                    let sigma_max = largest_principal_value(&sigma);
+                    active = active_flaws(thresholds, sigma_max, damage, fc.young_modulus, active);
+                }
                 damage_rate = damage_growth_rate(active, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
             }
             let (av_alpha, av_beta) = coefficients(&p.av_alpha, cfg, a);

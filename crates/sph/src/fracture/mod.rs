@@ -13,7 +13,7 @@ mod principal_stress;
 
 pub use flaws::{seed_flaws, FlawTable};
 pub use grady_kipp1980::{active_flaws, damage_cap, damage_growth_rate, young_modulus, GradyKipp};
-pub use principal_stress::largest_principal_value;
+pub use principal_stress::{largest_principal_value, principal_value_bound};
 
 use serde::{Deserialize, Serialize};
 

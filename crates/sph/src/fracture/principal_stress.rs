@@ -22,9 +22,49 @@ pub fn largest_principal_value(s: &Matrix3<f64>) -> f64 {
     mean + 2.0 * p * (r.acos() / 3.0).cos()
 }
 
+/// An upper bound on [`largest_principal_value`] that costs no root of the cubic: the
+/// eigenvalues' mean plus 2p, p² = ‖s − mean I‖²_F / 6 (the closed form's own
+/// λ_max = mean + 2p cos(φ/3) ≤ mean + 2p; Samuelson's inequality), raised by 1e-9 of the
+/// tensor's scale to cover the closed form's rounding. Where it is below what the next flaw
+/// needs, no eigenvalue has to be found.
+#[inline]
+pub fn principal_value_bound(s: &Matrix3<f64>) -> f64 {
+    let mean = s.trace() / 3.0;
+    let off = s[(0, 1)].powi(2) + s[(0, 2)].powi(2) + s[(1, 2)].powi(2);
+    let d = [s[(0, 0)] - mean, s[(1, 1)] - mean, s[(2, 2)] - mean];
+    let p2 = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 2.0 * off) / 6.0;
+    mean + 2.0 * p2.sqrt() + 1e-9 * s.abs().max()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The bound is never below the largest principal value, and within 2p of it.
+    #[test]
+    fn the_bound_holds() {
+        let mut state = 777u64;
+        let mut next = || {
+            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for k in 0..5000 {
+            let m = Matrix3::from_fn(|_, _| next() * 1e8);
+            let mut s = (m + m.transpose()) * 0.5;
+            if k % 3 == 0 {
+                s += Matrix3::identity() * 3e8 * next();
+            }
+            if k % 5 == 0 {
+                s[(0, 1)] = 0.0;
+                s[(1, 0)] = 0.0;
+                s[(1, 2)] *= 1e-9;
+                s[(2, 1)] = s[(1, 2)];
+            }
+            let (exact, bound) = (largest_principal_value(&s), principal_value_bound(&s));
+            assert!(bound >= exact, "{s:?}: bound {bound} < {exact}");
+            assert!(bound - exact <= 4.0 * s.abs().max(), "{s:?}");
+        }
+    }
 
     /// The closed form agrees with the iterative solver to 1e-10 of the tensor's scale
     /// (the trigonometric form loses at most a few digits near repeated roots).
