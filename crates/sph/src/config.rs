@@ -166,9 +166,12 @@ pub struct RunConfig {
     /// An upper bound on dt in seconds, if any.
     pub max_dt: Option<f64>,
     /// Verlet skin: neighbour candidates are found out to 2 h_ab (1 + skin) and the list is
-    /// kept over stages and steps until particles have moved too far; 0.1. Results do not
+    /// kept over stages and steps until particles have moved too far; 0.2. Results do not
     /// depend on it, bit for bit (the pair rule is applied exactly in every evaluation, and
-    /// rows are in index order).
+    /// rows are in index order), only the speed does: with the pair loop's branch-free
+    /// staging a candidate outside 2 h_ab costs little, and on the matched benchmark 0.15–0.3
+    /// took 5.1–5.3 s against 5.6–5.9 s at 0.1, on the seed's impact to 6 ms 0.15–0.25
+    /// 21.7–24.9 s against 26.0–26.4 s (ARCHITECTURE.md, "Neighbour list").
     pub neighbour_skin: f64,
     /// Re-sort particles by cell every this many steps, for cache locality; 0 = only at
     /// start.
@@ -199,7 +202,7 @@ impl Default for RunConfig {
             max_damage_change: None,
             dt_collapse_fraction: 1e-6,
             max_dt: None,
-            neighbour_skin: 0.1,
+            neighbour_skin: 0.2,
             reorder_interval: 50,
             self_gravity: None,
         }

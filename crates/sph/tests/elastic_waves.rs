@@ -4,7 +4,7 @@
 //!
 //! Set-up. A slab of basalt on the simple cubic lattice, periodic along all three axes. The
 //! cross-section (y, z) is 6 Δx wide, above twice the neighbour reach that the periodic grid
-//! needs (2 × 2h = 4.8 Δx, or 5.3 Δx with the solver's 10% Verlet skin); periodic y and z make
+//! needs (2 × 2h = 4.8 Δx, or 5.76 Δx with the solver's 20 % Verlet skin); periodic y and z make
 //! the motion uniaxial strain. The box is [−50, 50) Δx long in x. The pulse is a Gaussian in
 //! compressive strain ε(x) = ε₀ exp(−x²/2σ²), σ = 10 Δx (full width at half maximum 23.5 Δx ≥
 //! the 20 Δx asked for; it is 4·10⁻⁶ ε₀ at the box ends, so the periodic seam is smooth),

@@ -459,7 +459,11 @@ fn run(n_left: usize, viscosity_switch: Option<ViscositySwitch>) -> Figures {
     // Equal masses: ρ_L Δx_L³ = ρ_R Δx_R³, so Δx_R = 2 Δx_L for ρ_L/ρ_R = 8.
     let dx_right = 2.0 * dx_left;
     let kernel = Kernel::CubicSpline;
-    let config = RunConfig { kernel, variable_h: true, viscosity_switch, ..RunConfig::default() };
+    // The Verlet skin changes no bit of the result (`tests/determinism.rs`), only how wide a
+    // periodic box the neighbour grid accepts: this tube keeps 0.1 rather than the default
+    // so that its cross-section stays at 6 Δx_R.
+    let config =
+        RunConfig { kernel, variable_h: true, viscosity_switch, neighbour_skin: 0.1, ..RunConfig::default() };
     // The cross-section is a whole number of both spacings. The periodic neighbour grid
     // needs each periodic length ≥ 2 × the largest candidate reach 2 h_max (1 + skin),
     // with h_max = 1.2 Δx_R = 2.4 Δx_L (the right state; the left gas's h stays below
