@@ -32,18 +32,20 @@
 //!
 //! # Groups and sums
 //!
-//! The particles are walked in groups (Barnes 1990): the largest cells of at most 32
-//! particles. A group walks the tree once, judging each cell at the point of the group's
+//! The particles are walked in groups (Barnes 1990): the largest cells of at most
+//! [`GROUP_SIZE`] particles. A group walks the tree once, judging each cell at the point of the group's
 //! bounding box closest to the cell's centre of mass with the group's largest h, so that a
 //! cell taken as one multipole passes both tests above for every particle of the group; the
 //! walk lists the accepted cells, the leaves whose every pair is Newtonian ("far") and the
 //! other leaves ("near"). Every particle of the group then sums the same lists. Judged at
 //! the box, a group opens more than each of its particles would, so it is more accurate at
-//! the same θ (rms force error 2.2e-4 against the per-particle walk's 5.7e-4 at θ = 0.5 on
-//! the clustered set of `tests/gravity.rs`) and, sharing one walk among ~20 particles, 2.9×
-//! faster at 16k particles (ARCHITECTURE.md, "Gravity").
+//! the same θ (with groups of ≤ 32, rms force error 2.2e-4 against the per-particle walk's
+//! 5.7e-4 at θ = 0.5 on the clustered set of `tests/gravity.rs`) and, sharing one walk among
+//! many particles, faster (ARCHITECTURE.md, "Gravity").
 //!
-//! The sums run in single precision, in blocks of 8 lanes the compiler vectorises, each in
+//! The sums run in single precision, in blocks of 8 lanes the compiler vectorises (compiled
+//! for AVX2 where the machine has it, found at run time: one register per block, and the same
+//! bits as the baseline build, since every lane is IEEE arithmetic), each in
 //! the group's frame (offsets from the group's centre in units of its size, masses in units
 //! of the total), which keeps every term at f32's relative resolution, 6e-8: three orders
 //! below the tree's own error. The near leaves' particles are summed in the same blocks, each
