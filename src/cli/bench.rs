@@ -158,6 +158,7 @@ fn scenario(path: &std::path::Path, threads: usize) -> anyhow::Result<serde_json
         "steps_by_limit": steps_by_limit,
         "evaluations": evaluations,
         "derivative_evaluations_per_step": evaluations as f64 / steps.max(1) as f64,
+        "neighbour_list_builds": sim.list_builds(),
         "build_seconds": build_seconds,
         "wall_seconds": wall,
         "particle_evaluations_per_second_per_core": n as f64 * evaluations as f64 / wall / threads as f64,

@@ -13,6 +13,7 @@ use crate::rates::{evaluate, Context, ParticleRate, Rates};
 use crate::rheology::YieldState;
 use crate::time_step;
 use crate::validation::{check_finite, validate};
+use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::ops::{ControlFlow, Range};
@@ -96,6 +97,8 @@ pub struct Simulation {
     /// Right-hand sides evaluated so far by this object (not part of the state: for
     /// benchmarks).
     evaluations: u64,
+    /// Neighbour lists built so far by this object (not part of the state: for benchmarks).
+    list_builds: u64,
     /// The first-order fields at the start of the step being taken (scratch space kept
     /// between steps for its allocation).
     start: StepStart,
@@ -148,6 +151,7 @@ impl Simulation {
             first_courant_dt: None,
             rates: None,
             evaluations: 0,
+            list_builds: 0,
             start: StepStart::default(),
             list: None,
         };
@@ -211,6 +215,7 @@ impl Simulation {
             first_courant_dt: c.first_courant_dt,
             rates: c.rates,
             evaluations: 0,
+            list_builds: 0,
             start: StepStart::default(),
             list: None,
         })
@@ -259,6 +264,12 @@ impl Simulation {
         self.evaluations
     }
 
+    /// How many neighbour lists this object has built (at most one per evaluation; the
+    /// Verlet criterion of the list decides). Not part of the state.
+    pub fn list_builds(&self) -> u64 {
+        self.list_builds
+    }
+
     /// The conserved quantities of the current state; with self-gravity on, the potential
     /// energy is evaluated with the run's own summation (tree or direct).
     pub fn diagnostics(&self) -> Diagnostics {
@@ -298,24 +309,58 @@ impl Simulation {
     }
 
     /// Keeps the Verlet list if it still holds every pair of the current state, else builds
-    /// a new one: no pair can have closed in by more than twice the largest displacement d
-    /// since the list was built, and h_ab grew by at most the factor g, so the list (built
-    /// out to 2 h_ab (1 + skin)) suffices while d ≤ h_min (1 + skin − g), h_min its
-    /// smallest h.
+    /// a new one. A pair (a, b) closes in by at most |Δ_a − Δ_b| ≤ |Δ_a − u| + |Δ_b − u| ≤ 2R
+    /// since the list was built, Δ the displacements, for any u and R = max |Δ − u|: with
+    /// u = 0, R is the largest displacement; with u the centre of the box that holds every Δ,
+    /// R is at most its half-diagonal, which is smaller where the particles move together
+    /// (two bodies approaching each other: half their relative displacement instead of the
+    /// faster one's). With h_ab grown by at most the factor g, the list (built out to
+    /// 2 h_ab (1 + skin)) suffices while R ≤ h_min (1 + skin − g), h_min its smallest h. Which
+    /// list is used changes no result (rows are in index order and the pair rule is applied
+    /// exactly), only how often one is built.
     fn refresh_list(&mut self) -> Result<(), SphError> {
+        #[derive(Clone, Copy)]
+        struct Moved {
+            largest: f64,
+            lo: Vector3<f64>,
+            hi: Vector3<f64>,
+            growth: f64,
+            h_min: f64,
+        }
         let p = &self.particles;
         let holds = self.list.as_ref().is_some_and(|v| {
             let domain = &self.domain;
-            let (d, g, h_min) = (0..p.len())
+            let none = Moved {
+                largest: 0.0,
+                lo: Vector3::repeat(f64::INFINITY),
+                hi: Vector3::repeat(f64::NEG_INFINITY),
+                growth: 0.0,
+                h_min: f64::INFINITY,
+            };
+            let m = (0..p.len())
                 .into_par_iter()
-                .map(|a| (domain.separation(&p.pos[a], &v.pos[a]).norm(), p.h[a] / v.h[a], v.h[a]))
-                .reduce(|| (0.0, 0.0, f64::INFINITY), |x, y| (x.0.max(y.0), x.1.max(y.1), x.2.min(y.2)));
-            d <= h_min * (1.0 + self.config.neighbour_skin - g)
+                .map(|a| {
+                    let d = domain.separation(&p.pos[a], &v.pos[a]);
+                    Moved { largest: d.norm(), lo: d, hi: d, growth: p.h[a] / v.h[a], h_min: v.h[a] }
+                })
+                .reduce(
+                    || none,
+                    |x, y| Moved {
+                        largest: x.largest.max(y.largest),
+                        lo: x.lo.inf(&y.lo),
+                        hi: x.hi.sup(&y.hi),
+                        growth: x.growth.max(y.growth),
+                        h_min: x.h_min.min(y.h_min),
+                    },
+                );
+            let r = m.largest.min(0.5 * (m.hi - m.lo).norm());
+            r <= m.h_min * (1.0 + self.config.neighbour_skin - m.growth)
         });
         if !holds {
             // The old list goes before the new one is built, so that the two never coexist.
             self.list = None;
             let list = self.candidates()?;
+            self.list_builds += 1;
             let p = &self.particles;
             self.list = Some(VerletList { list, pos: p.pos.clone(), h: p.h.clone() });
         }
