@@ -26,6 +26,7 @@ pub mod velocity_gradient;
 pub mod xsph;
 
 use crate::lanes::{F64s, LANES};
+use std::ops::Mul;
 
 /// What a particle's partners read of it in the pair pass, packed in one record (152 bytes)
 /// so that a neighbour costs a few cache lines rather than one per field; what the pair rule
@@ -181,19 +182,10 @@ pub fn sym6(m: &nalgebra::Matrix3<f64>) -> [f64; 6] {
     [m[(0, 0)], m[(1, 1)], m[(2, 2)], m[(0, 1)], m[(0, 2)], m[(1, 2)]]
 }
 
-/// S x for a symmetric S in [`sym6`] form, the same for every lane.
+/// S x for a symmetric S in [`sym6`] form, S either the same for every lane (f64) or one per
+/// lane ([`F64s`]).
 #[inline(always)]
-pub fn sym_mul(s: &[f64; 6], x: &[F64s; 3]) -> [F64s; 3] {
-    [
-        s[0] * x[0] + s[3] * x[1] + s[4] * x[2],
-        s[3] * x[0] + s[1] * x[1] + s[5] * x[2],
-        s[4] * x[0] + s[5] * x[1] + s[2] * x[2],
-    ]
-}
-
-/// S x, lane by lane.
-#[inline(always)]
-pub fn sym_mul_lanes(s: &[F64s; 6], x: &[F64s; 3]) -> [F64s; 3] {
+pub fn sym_mul<S: Copy + Mul<F64s, Output = F64s>>(s: &[S; 6], x: &[F64s; 3]) -> [F64s; 3] {
     [
         s[0] * x[0] + s[3] * x[1] + s[4] * x[2],
         s[3] * x[0] + s[1] * x[1] + s[5] * x[2],

@@ -4,7 +4,7 @@
 //! stress does work with is exactly what the momentum equation exchanges, so the pair sums
 //! conserve energy to rounding.
 
-use super::{sym_mul, sym_mul_lanes, LaneSums, Pair, PairTerm};
+use super::{sym_mul, LaneSums, Pair, PairTerm};
 use crate::lanes::F64s;
 
 pub struct MomentumEnergy;
@@ -17,7 +17,7 @@ impl PairTerm for MomentumEnergy {
         let sa_grad = sym_mul(&pair.me.sigma_over_rho2, &pair.grad);
         let v = &pair.v;
         sums.du_stress -= pair.nb.mass * (v[0] * sa_grad[0] + v[1] * sa_grad[1] + v[2] * sa_grad[2]);
-        let sb_grad = sym_mul_lanes(&pair.nb.sigma_over_rho2, &pair.grad);
+        let sb_grad = sym_mul(&pair.nb.sigma_over_rho2, &pair.grad);
         *force = [sa_grad[0] + sb_grad[0], sa_grad[1] + sb_grad[1], sa_grad[2] + sb_grad[2]];
     }
 }
