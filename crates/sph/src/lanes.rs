@@ -74,11 +74,6 @@ impl F64s {
         o.lt(self)
     }
 
-    #[inline(always)]
-    pub fn eq(self, o: Self) -> Mask {
-        Mask(std::array::from_fn(|l| self.0[l] == o.0[l]))
-    }
-
     /// Per lane, `if m { a } else { b }`.
     #[inline(always)]
     pub fn select(m: Mask, a: Self, b: Self) -> Self {
