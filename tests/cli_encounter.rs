@@ -2,7 +2,6 @@
 //! a flyby, a record's validation errors), and with `--out` an SPH run written as
 //! `collide run` writes it, with its result beside it.
 
-use std::path::PathBuf;
 use std::process::Command;
 
 /// Two planetesimals touching head-on at 300 m/s, in SI, and a flyby of the same pair 2000
@@ -17,11 +16,9 @@ const BAD: &str = r#"{"record_type": "collision", "units": {"length": "m", "time
  "bodies": [{"name": "a", "r": 150e3, "x": [0, 0, 0], "v": [0, 0, 0]},
             {"name": "b", "m": 9.5e18, "r": 100e3, "x": [249e3, 0, 0], "v": [-300, 0, 0]}]}"#;
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("collide-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A scratch folder that is removed when the test ends, passed or failed.
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new().prefix(&format!("collide-{name}-")).tempdir().unwrap()
 }
 
 fn one_line(s: &str) -> String {
@@ -41,8 +38,8 @@ fn lines(out: &std::process::Output) -> Vec<serde_json::Value> {
 /// because one record got no result.
 #[test]
 fn scaling_law_batch_prints_one_line_per_record() {
-    let dir = scratch("encounter-lines");
-    let file = dir.join("records.jsonl");
+    let scratch = scratch("encounter-lines");
+    let file = scratch.path().join("records.jsonl");
     std::fs::write(&file, [one_line(COLLISION), one_line(FLYBY), one_line(BAD)].join("\n")).unwrap();
     let out = collide(&["encounter", file.to_str().unwrap(), "--model", "scaling-law"]);
     assert!(!out.status.success());
@@ -66,7 +63,8 @@ fn scaling_law_batch_prints_one_line_per_record() {
 /// `summary.json` (done) and `result.json`, and prints the same result.
 #[test]
 fn sph_run_writes_its_outputs() {
-    let dir = scratch("encounter-out");
+    let scratch = scratch("encounter-out");
+    let dir = scratch.path();
     let file = dir.join("record.json");
     std::fs::write(&file, COLLISION).unwrap();
     let out_dir = dir.join("out");
