@@ -5,13 +5,19 @@
 
 use nalgebra::{Matrix3, SymmetricEigen};
 
-/// The largest principal value of a symmetric tensor (tension positive).
-pub fn largest_principal_value(s: &Matrix3<f64>) -> f64 {
+/// The eigenvalues' mean tr(s)/3 and p² = (1/6) ‖s − mean I‖²_F, the amplitude of the
+/// closed form: λ = mean + 2p cos(φ/3 + 2πk/3).
+#[inline]
+fn mean_and_p2(s: &Matrix3<f64>) -> (f64, f64) {
     let mean = s.trace() / 3.0;
     let off = s[(0, 1)].powi(2) + s[(0, 2)].powi(2) + s[(1, 2)].powi(2);
     let d = [s[(0, 0)] - mean, s[(1, 1)] - mean, s[(2, 2)] - mean];
-    // p² = (1/6) ‖s − mean I‖²_F.
-    let p2 = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 2.0 * off) / 6.0;
+    (mean, (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 2.0 * off) / 6.0)
+}
+
+/// The largest principal value of a symmetric tensor (tension positive).
+pub fn largest_principal_value(s: &Matrix3<f64>) -> f64 {
+    let (mean, p2) = mean_and_p2(s);
     let scale = s.abs().max();
     if p2 <= (1e-7 * scale).powi(2) {
         return SymmetricEigen::new(*s).eigenvalues.max();
@@ -29,10 +35,7 @@ pub fn largest_principal_value(s: &Matrix3<f64>) -> f64 {
 /// needs, no eigenvalue has to be found.
 #[inline]
 pub fn principal_value_bound(s: &Matrix3<f64>) -> f64 {
-    let mean = s.trace() / 3.0;
-    let off = s[(0, 1)].powi(2) + s[(0, 2)].powi(2) + s[(1, 2)].powi(2);
-    let d = [s[(0, 0)] - mean, s[(1, 1)] - mean, s[(2, 2)] - mean];
-    let p2 = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2] + 2.0 * off) / 6.0;
+    let (mean, p2) = mean_and_p2(s);
     mean + 2.0 * p2.sqrt() + 1e-9 * s.abs().max()
 }
 
@@ -40,14 +43,21 @@ pub fn principal_value_bound(s: &Matrix3<f64>) -> f64 {
 mod tests {
     use super::*;
 
-    /// The bound is never below the largest principal value, and within 2p of it.
-    #[test]
-    fn the_bound_holds() {
-        let mut state = 777u64;
-        let mut next = || {
+    /// Uniform numbers in [−0.5, 0.5) from a 64-bit linear congruential generator (Knuth's
+    /// MMIX constants): reproducible without a dependency.
+    fn uniform(seed: u64) -> impl FnMut() -> f64 {
+        let mut state = seed;
+        move || {
             state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
             (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        }
+    }
+
+    /// The bound is never below the largest principal value, and exceeds it by at most p
+    /// (plus its 1e-9 margin): λ_max = mean + 2p cos(φ/3) with φ/3 ≤ π/3, so λ_max ≥ mean + p.
+    #[test]
+    fn the_bound_holds() {
+        let mut next = uniform(777);
         for k in 0..5000 {
             let m = Matrix3::from_fn(|_, _| next() * 1e8);
             let mut s = (m + m.transpose()) * 0.5;
@@ -62,7 +72,9 @@ mod tests {
             }
             let (exact, bound) = (largest_principal_value(&s), principal_value_bound(&s));
             assert!(bound >= exact, "{s:?}: bound {bound} < {exact}");
-            assert!(bound - exact <= 4.0 * s.abs().max(), "{s:?}");
+            let p = mean_and_p2(&s).1.sqrt();
+            let scale = s.abs().max();
+            assert!(bound - exact <= p + 2e-9 * scale, "{s:?}: bound {bound}, λ_max {exact}, p {p}");
         }
     }
 
@@ -70,11 +82,7 @@ mod tests {
     /// (the trigonometric form loses at most a few digits near repeated roots).
     #[test]
     fn closed_form_matches_the_eigen_solver() {
-        let mut state = 12345u64;
-        let mut next = || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = uniform(12345);
         for k in 0..2000 {
             let mut m = Matrix3::from_fn(|_, _| next() * 1e9);
             m = (m + m.transpose()) * 0.5;
