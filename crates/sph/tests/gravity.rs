@@ -565,6 +565,46 @@ fn gravity_speed_report() {
     }
 }
 
+/// The field of the default encounter's two bodies (lattice spheres of 150 and 100 km,
+/// Δx = 9.6 km, h = 1.2 Δx, ~20.7k particles, touching at first contact) by the tree, best
+/// of 15 builds and walks, with its rms force error against direct summation: the figure
+/// gravity's share of a gravity-regime step follows (ARCHITECTURE.md, "Gravity").
+/// `cargo test --release -p sph --test gravity encounter_bodies_speed_report -- --ignored --nocapture`
+/// (add `RAYON_NUM_THREADS=1` for one thread).
+#[test]
+#[ignore = "a report, not a check: prints timings"]
+fn encounter_bodies_speed_report() {
+    let dx = 9_600.0;
+    let mut pos = sphere_points(Vector3::zeros(), 150e3, dx);
+    pos.extend(sphere_points(Vector3::new(0.0, 250e3, 0.0), 100e3, dx));
+    let n = pos.len();
+    let mass = vec![3000.0 * dx * dx * dx; n];
+    let h = vec![1.2 * dx; n];
+    let src = Sources { pos: &pos, mass: &mass, h: &h };
+    let exact = gravity::direct(&src, Kernel::CubicSpline, G);
+    println!("{n} particles, {} threads", rayon::current_num_threads());
+    for theta in [0.5, 0.6, 0.7] {
+        let mut best = f64::INFINITY;
+        let mut fields = Vec::new();
+        for _ in 0..15 {
+            let (f, t) = timed(|| {
+                Octree::build(&src, theta, SelfGravity::default().leaf_size).field(Kernel::CubicSpline, G)
+            });
+            fields = f;
+            best = best.min(t);
+        }
+        let (mut num, mut den) = (0.0, 0.0);
+        for (f, e) in fields.iter().zip(&exact) {
+            num += (f.acceleration - e.acceleration).norm_squared();
+            den += e.acceleration.norm_squared();
+        }
+        println!(
+            "  θ = {theta}: {best:.4} s per build and field, rms force error {:.2e}",
+            (num / den).sqrt()
+        );
+    }
+}
+
 /// Settings that cannot work are refused at set-up, naming the setting: a periodic box (its
 /// images would need Ewald summation), a negative opening angle, a non-positive G.
 #[test]

@@ -45,7 +45,8 @@
 //!
 //! The sums run in single precision, in blocks of 8 lanes the compiler vectorises (compiled
 //! for AVX2 where the machine has it, found at run time: one register per block, and the same
-//! bits as the baseline build, since every lane is IEEE arithmetic), each in
+//! bits as the baseline build, since every lane is IEEE arithmetic; the far particles' Newton
+//! sum, which the compiler leaves scalar, is written with AVX2 instructions), each in
 //! the group's frame (offsets from the group's centre in units of its size, masses in units
 //! of the total), which keeps every term at f32's relative resolution, 6e-8: three orders
 //! below the tree's own error. The near leaves' particles are summed in the same blocks, each
@@ -456,8 +457,20 @@ impl Octree {
 /// fixed order cells, far particles, near particles.
 #[inline(always)]
 fn list_sums(kernel: Kernel, lists: &Lists, x: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+    list_sums_with(kernel, lists, x, h, newton_sum)
+}
+
+/// [`list_sums`] with the far particles summed by `newton`.
+#[inline(always)]
+fn list_sums_with(
+    kernel: Kernel,
+    lists: &Lists,
+    x: &[f32; 3],
+    h: f32,
+    newton: impl Fn(&[BodyBlock], &[f32; 3]) -> (Vector3<f64>, f64),
+) -> (Vector3<f64>, f64) {
     let (acc_c, pot_c) = cell_sum(&lists.cells.blocks, x);
-    let (acc_f, pot_f) = newton_sum(&lists.far.blocks, x);
+    let (acc_f, pot_f) = newton(&lists.far.blocks, x);
     let (acc_n, pot_n) = near_sum_for(kernel, &lists.near.blocks, x, h);
     (acc_c + acc_f + acc_n, pot_c + pot_f + pot_n)
 }
@@ -467,7 +480,53 @@ fn list_sums(kernel: Kernel, lists: &Lists, x: &[f32; 3], h: f32) -> (Vector3<f6
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn list_sums_avx2(kernel: Kernel, lists: &Lists, x: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
-    list_sums(kernel, lists, x, h)
+    // SAFETY: this function only runs where the machine has AVX2.
+    list_sums_with(kernel, lists, x, h, |b, t| unsafe { newton_sum_avx2(b, t) })
+}
+
+/// [`newton_sum`] written with AVX2 instructions, one block per register: the compiler keeps
+/// that loop scalar (its cost model prices the vector square root and division above eight
+/// scalar ones), at a quarter of the speed. Each instruction is the IEEE-754 operation of
+/// [`newton_sum`]'s expression in the same order, so the bits are its bits.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn newton_sum_avx2(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
+    use std::arch::x86_64::*;
+    let [tx, ty, tz] = t.map(|v| _mm256_set1_ps(v));
+    let one = _mm256_set1_ps(1.0);
+    let (mut ax, mut ay, mut az, mut p) =
+        (_mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps());
+    for b in bodies {
+        // SAFETY: each lane array is eight f32, what an unaligned 256-bit load reads.
+        let (bx, by, bz, m) = unsafe {
+            (
+                _mm256_loadu_ps(b.x[0].as_ptr()),
+                _mm256_loadu_ps(b.x[1].as_ptr()),
+                _mm256_loadu_ps(b.x[2].as_ptr()),
+                _mm256_loadu_ps(b.mass.as_ptr()),
+            )
+        };
+        let (dx, dy, dz) = (_mm256_sub_ps(tx, bx), _mm256_sub_ps(ty, by), _mm256_sub_ps(tz, bz));
+        let r2 =
+            _mm256_add_ps(_mm256_add_ps(_mm256_mul_ps(dx, dx), _mm256_mul_ps(dy, dy)), _mm256_mul_ps(dz, dz));
+        let inv_r = _mm256_div_ps(one, _mm256_sqrt_ps(r2));
+        let m_inv_r = _mm256_mul_ps(m, inv_r);
+        let m_inv_r3 = _mm256_mul_ps(_mm256_mul_ps(m_inv_r, inv_r), inv_r);
+        p = _mm256_sub_ps(p, m_inv_r);
+        ax = _mm256_sub_ps(ax, _mm256_mul_ps(dx, m_inv_r3));
+        ay = _mm256_sub_ps(ay, _mm256_mul_ps(dy, m_inv_r3));
+        az = _mm256_sub_ps(az, _mm256_mul_ps(dz, m_inv_r3));
+    }
+    let lanes = |v: __m256| {
+        let mut out = [0.0f32; LANES];
+        // SAFETY: `out` is eight f32, what an unaligned 256-bit store writes.
+        unsafe { _mm256_storeu_ps(out.as_mut_ptr(), v) };
+        out
+    };
+    (
+        Vector3::new(lane_total(&lanes(ax)), lane_total(&lanes(ay)), lane_total(&lanes(az))),
+        lane_total(&lanes(p)),
+    )
 }
 
 /// Adds the lanes of a sum in lane order, in double precision.
