@@ -13,11 +13,35 @@ use crate::fracture::FlawTable;
 use nalgebra::{Matrix3, Vector3};
 use serde::{Deserialize, Serialize};
 
-/// Reorders one per-particle vector by `order` (new index i takes old index order[i]); an
-/// empty one (a field the run does not carry) stays empty.
-pub(crate) fn permute_field<T: Copy>(v: &mut Vec<T>, order: &[usize]) {
-    if !v.is_empty() {
-        *v = order.iter().map(|&i| v[i]).collect();
+/// Reorders one per-particle vector by `order` (new index i takes old index order[i]) in
+/// place, following each cycle of the permutation, so that no field is ever held twice (a
+/// copy of the largest would be the peak of a run's memory); `done` is scratch space for the
+/// cycles' marks, reused across fields. An empty vector (a field the run does not carry)
+/// stays empty. Panics if `order` is not a permutation of the indices.
+pub(crate) fn permute_field<T: Copy>(v: &mut [T], order: &[usize], done: &mut Vec<bool>) {
+    if v.is_empty() {
+        return;
+    }
+    assert_eq!(v.len(), order.len(), "a permutation of every particle");
+    done.clear();
+    done.resize(v.len(), false);
+    for start in 0..v.len() {
+        if done[start] {
+            continue;
+        }
+        let first = v[start];
+        let mut i = start;
+        loop {
+            done[i] = true;
+            let j = order[i];
+            if j == start {
+                v[i] = first;
+                break;
+            }
+            assert!(!done[j], "`order` takes index {j} twice: not a permutation");
+            v[i] = v[j];
+            i = j;
+        }
     }
 }
 
@@ -126,8 +150,9 @@ macro_rules! particle_fields {
             /// Reorders every per-particle field by `order` (new index i takes old index
             /// order[i]); an empty optional field stays empty.
             pub fn permute(&mut self, order: &[usize]) {
-                $( permute_field(&mut self.$rname, order); )*
-                $( permute_field(&mut self.$oname, order); )*
+                let mut done = Vec::new();
+                $( permute_field(&mut self.$rname, order, &mut done); )*
+                $( permute_field(&mut self.$oname, order, &mut done); )*
             }
 
             /// Every per-particle field, in declaration order.
@@ -198,5 +223,34 @@ impl Particles {
 
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::seq::SliceRandom;
+    use rand::SeedableRng;
+
+    #[test]
+    fn permuting_in_place_gives_the_reordered_copy() {
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(3);
+        let mut done = Vec::new();
+        for n in [1usize, 2, 7, 1000] {
+            let mut order: Vec<usize> = (0..n).collect();
+            order.shuffle(&mut rng);
+            let old: Vec<u64> = (0..n as u64).map(|i| i * 31 + 7).collect();
+            let mut v = old.clone();
+            permute_field(&mut v, &order, &mut done);
+            let copy: Vec<u64> = order.iter().map(|&i| old[i]).collect();
+            assert_eq!(v, copy, "n = {n}");
+        }
+    }
+
+    #[test]
+    #[should_panic(expected = "not a permutation")]
+    fn an_order_that_repeats_an_index_is_refused() {
+        let mut v = vec![1.0, 2.0, 3.0];
+        permute_field(&mut v, &[1, 2, 1], &mut Vec::new());
     }
 }

@@ -47,10 +47,8 @@ use std::ops::Range;
 pub struct ParticleRate {
     /// dx/dt: the velocity, plus the XSPH term where on.
     pub dpos: Vector3<f64>,
-    /// dv/dt.
+    /// dv/dt, self-gravity's part included.
     pub dvel: Vector3<f64>,
-    /// The part of dv/dt that self-gravity gives (zero without it).
-    pub dvel_gravity: Vector3<f64>,
     /// dρ/dt.
     pub ddensity: f64,
     /// du/dt.
@@ -66,8 +64,6 @@ pub struct ParticleRate {
     pub dav_alpha: f64,
     /// Activated flaws at this state (never fewer than the stored count).
     pub active_flaws: u32,
-    /// The velocity gradient (∇v)^{αβ} = ∂v^α/∂x^β, corrected where the correction applies.
-    pub grad_v: Matrix3<f64>,
     /// Number of neighbours.
     pub neighbours: u32,
     /// max_b |μ_ab| over approaching pairs (artificial viscosity), for the Courant limit.
@@ -79,6 +75,9 @@ pub struct ParticleRate {
 }
 
 /// One full right-hand side, with the EOS results it used.
+///
+/// What only some runs or callers need is kept outside [`ParticleRate`], in fields that are
+/// empty otherwise, so that the rates a step keeps are no larger than its integration needs.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Rates {
     pub particle: Vec<ParticleRate>,
@@ -87,15 +86,24 @@ pub struct Rates {
     pub sound_speed: Vec<f64>,
     /// The gravitational potential Φ (J/kg) of each particle; empty when self-gravity is off.
     pub gravitational_potential: Vec<f64>,
+    /// The part of dv/dt that self-gravity gives; empty when it is off.
+    pub gravity_acceleration: Vec<Vector3<f64>>,
+    /// The velocity gradient (∇v)^{αβ} = ∂v^α/∂x^β of each particle, corrected where
+    /// [`ParticleRate::corrected`] says; filled only by [`crate::Simulation::rates`] (the
+    /// steps do not keep it: the Hooke–Jaumann rate is its only use there).
+    pub velocity_gradient: Vec<Matrix3<f64>>,
 }
 
 impl Rates {
     /// Reorders every per-particle entry as [`Particles::permute`] does.
     pub fn permute(&mut self, order: &[usize]) {
-        permute_field(&mut self.particle, order);
-        permute_field(&mut self.pressure, order);
-        permute_field(&mut self.sound_speed, order);
-        permute_field(&mut self.gravitational_potential, order);
+        let mut done = Vec::new();
+        permute_field(&mut self.particle, order, &mut done);
+        permute_field(&mut self.pressure, order, &mut done);
+        permute_field(&mut self.sound_speed, order, &mut done);
+        permute_field(&mut self.gravitational_potential, order, &mut done);
+        permute_field(&mut self.gravity_acceleration, order, &mut done);
+        permute_field(&mut self.velocity_gradient, order, &mut done);
     }
 }
 
@@ -286,19 +294,26 @@ impl PairPass<'_> {
     /// either its term or [`Off`]): one monomorphised loop per combination, compiled for the
     /// widest vector instructions the machine has ([`Isa`]; the results are the same bits on
     /// every one).
-    fn rates<A: PairTerm + Sync, X: PairTerm + Sync>(&self, art_stress: &A, xsph: &X) -> Vec<ParticleRate> {
-        (0..self.p.len())
-            .into_par_iter()
-            .map(|a| {
-                let sums = match self.isa {
-                    #[cfg(target_arch = "x86_64")]
-                    // SAFETY: `Isa::Avx2` is only ever `Isa::detect`'s finding on this machine.
-                    Isa::Avx2 => unsafe { self.sums_avx2(a, art_stress, xsph) },
-                    Isa::Baseline => self.sums(a, art_stress, xsph),
-                };
-                self.particle(a, sums)
-            })
-            .collect()
+    fn rates<A: PairTerm + Sync, X: PairTerm + Sync>(
+        &self,
+        art_stress: &A,
+        xsph: &X,
+        gradients: Gradients,
+    ) -> (Vec<ParticleRate>, Vec<Matrix3<f64>>) {
+        let one = |a: usize| {
+            let sums = match self.isa {
+                #[cfg(target_arch = "x86_64")]
+                // SAFETY: `Isa::Avx2` is only ever `Isa::detect`'s finding on this machine.
+                Isa::Avx2 => unsafe { self.sums_avx2(a, art_stress, xsph) },
+                Isa::Baseline => self.sums(a, art_stress, xsph),
+            };
+            self.particle(a, sums)
+        };
+        let all = (0..self.p.len()).into_par_iter();
+        match gradients {
+            Gradients::Keep => all.map(one).unzip(),
+            Gradients::Drop => (all.map(|a| one(a).0).collect(), Vec::new()),
+        }
     }
 
     /// [`PairPass::sums`] compiled with AVX2, where the four lanes are one register.
@@ -402,7 +417,7 @@ impl PairPass<'_> {
 
     /// Particle a's rates from its sums: the corrected velocity gradient, the Hooke–Jaumann
     /// rate, the damage rate, the viscosity switch, variable h and XSPH.
-    fn particle(&self, a: usize, sums: Sums) -> ParticleRate {
+    fn particle(&self, a: usize, sums: Sums) -> (ParticleRate, Matrix3<f64>) {
         let (p, cfg, one) = (self.p, self.cfg, self.one);
         let me = &self.one.partners[a];
         let (ha, rho_a, ca) = (me.h, me.density, me.signal_speed);
@@ -421,10 +436,9 @@ impl PairPass<'_> {
             Some(x) => va + Vector3::from(sums.xsph) * x.epsilon,
             None => va,
         };
-        ParticleRate {
+        let rate = ParticleRate {
             dpos,
             dvel: Vector3::from(sums.acc),
-            dvel_gravity: Vector3::zeros(),
             ddensity: sums.ddensity,
             denergy: sums.du_stress + sums.du_av,
             dh,
@@ -432,23 +446,37 @@ impl PairPass<'_> {
             ddamage_cbrt,
             dav_alpha,
             active_flaws: one.local[a].active_flaws,
-            grad_v,
             neighbours: sums.count,
             max_av_mu: sums.max_av_mu,
             signal_speed: ca,
             corrected,
-        }
+        };
+        (rate, grad_v)
     }
 }
 
 /// Evaluates every time derivative of `p`. `candidates` must hold, for every particle, at
 /// least all partners with r_ab < 2 h_ab at the current positions (a Verlet list built
 /// with a skin qualifies); the pair rule itself is applied here.
-pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context) -> Rates {
-    evaluate_on(p, candidates, ctx, Isa::detect())
+pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context, gradients: Gradients) -> Rates {
+    evaluate_on(p, candidates, ctx, gradients, Isa::detect())
 }
 
-fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, isa: Isa) -> Rates {
+/// Whether an evaluation keeps every particle's velocity gradient
+/// ([`Rates::velocity_gradient`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Gradients {
+    Keep,
+    Drop,
+}
+
+fn evaluate_on(
+    p: &Particles,
+    candidates: &NeighbourList,
+    ctx: &Context,
+    gradients: Gradients,
+    isa: Isa,
+) -> Rates {
     let one = pass_one(p, ctx);
     let cfg = ctx.config;
     let kernel = cfg.kernel;
@@ -463,24 +491,28 @@ fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, isa: Is
         w_dx,
     });
     let xsph_term = cfg.xsph.map(|_| equations::xsph::Xsph { kernel });
-    let mut particle = match (&art_term, &xsph_term) {
-        (Some(a), Some(x)) => pass.rates(a, x),
-        (Some(a), None) => pass.rates(a, &Off),
-        (None, Some(x)) => pass.rates(&Off, x),
-        (None, None) => pass.rates(&Off, &Off),
+    let (mut particle, velocity_gradient) = match (&art_term, &xsph_term) {
+        (Some(a), Some(x)) => pass.rates(a, x, gradients),
+        (Some(a), None) => pass.rates(a, &Off, gradients),
+        (None, Some(x)) => pass.rates(&Off, x, gradients),
+        (None, None) => pass.rates(&Off, &Off, gradients),
     };
-    let gravitational_potential = match &cfg.self_gravity {
+    let (gravitational_potential, gravity_acceleration) = match &cfg.self_gravity {
         Some(g) => {
             let fields = gravity::field(&Sources { pos: &p.pos, mass: &p.mass, h: &p.h }, g, kernel);
-            particle.par_iter_mut().zip(&fields).for_each(|(r, f)| {
-                r.dvel += f.acceleration;
-                r.dvel_gravity = f.acceleration;
-            });
-            fields.iter().map(|f| f.potential).collect()
+            particle.par_iter_mut().zip(&fields).for_each(|(r, f)| r.dvel += f.acceleration);
+            fields.iter().map(|f| (f.potential, f.acceleration)).unzip()
         }
-        None => Vec::new(),
+        None => (Vec::new(), Vec::new()),
     };
-    Rates { particle, pressure: one.pressure, sound_speed: one.sound_speed, gravitational_potential }
+    Rates {
+        particle,
+        pressure: one.pressure,
+        sound_speed: one.sound_speed,
+        gravitational_potential,
+        gravity_acceleration,
+        velocity_gradient,
+    }
 }
 
 #[cfg(test)]
@@ -548,9 +580,9 @@ mod tests {
                 config: sim.config(),
                 domain: sim.domain(),
             };
-            let baseline = evaluate_on(p, &list, &ctx, Isa::Baseline);
+            let baseline = evaluate_on(p, &list, &ctx, Gradients::Keep, Isa::Baseline);
             assert!(baseline.particle.iter().any(|r| r.max_av_mu > 0.0), "no approaching pair");
-            let detected = evaluate_on(p, &list, &ctx, Isa::detect());
+            let detected = evaluate_on(p, &list, &ctx, Gradients::Keep, Isa::detect());
             assert_eq!(format!("{baseline:?}"), format!("{detected:?}"), "{:?}", Isa::detect());
         }
     }

@@ -9,7 +9,7 @@ use crate::gravity::{self, Sources};
 use crate::material::Material;
 use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
-use crate::rates::{evaluate, Context, ParticleRate, Rates};
+use crate::rates::{evaluate, Context, Gradients, ParticleRate, Rates};
 use crate::rheology::YieldState;
 use crate::time_step;
 use crate::validation::{check_finite, validate};
@@ -285,20 +285,21 @@ impl Simulation {
         }
     }
 
-    /// One right-hand side of the current state.
+    /// One right-hand side of the current state, with every particle's velocity gradient
+    /// ([`Rates::velocity_gradient`]).
     pub fn rates(&self) -> Result<Rates, SphError> {
         let list = self.candidates()?;
-        Ok(self.rates_on(&self.particles, &list))
+        Ok(self.rates_on(&self.particles, &list, Gradients::Keep))
     }
 
-    fn rates_on(&self, p: &Particles, candidates: &NeighbourList) -> Rates {
+    fn rates_on(&self, p: &Particles, candidates: &NeighbourList, gradients: Gradients) -> Rates {
         let ctx = Context {
             materials: &self.materials,
             ranges: &self.ranges,
             config: &self.config,
             domain: &self.domain,
         };
-        evaluate(p, candidates, &ctx)
+        evaluate(p, candidates, &ctx, gradients)
     }
 
     /// The Verlet list of the current state: partners out to 2 h_ab (1 + skin).
@@ -372,7 +373,7 @@ impl Simulation {
         self.refresh_list()?;
         let list = &self.list.as_ref().expect("refresh_list keeps a list").list;
         self.evaluations += 1;
-        Ok(self.rates_on(&self.particles, list))
+        Ok(self.rates_on(&self.particles, list, Gradients::Drop))
     }
 
     /// Sorts particles by material, and by cell inside each material range.
@@ -610,6 +611,7 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
 /// within the scheme's local error. Gravity is left out: its force does not depend on v.
 fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
     let f = 0.5 * dt;
+    let gravity = &r1.gravity_acceleration;
     let Particles { vel, density, energy, h, stress, damage_cbrt, active_flaws, av_alpha, .. } = p;
     vel.par_iter_mut()
         .zip(density.par_iter_mut())
@@ -620,6 +622,7 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
         .zip(r1.particle.par_iter_mut())
         .enumerate()
         .for_each(|(a, ((((((v, rho), u), h), s), (d, act)), y))| {
+            let a_gravity = gravity.get(a).copied().unwrap_or_else(Vector3::zeros);
             let v1 = half.vel[a] + y.dvel * f;
             let e = *v - v1;
             *v = v1;
@@ -629,7 +632,7 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
             *s = half.stress[a] + y.dstress * f;
             *d = half.damage_cbrt[a] + y.ddamage_cbrt * f;
             *act = y.active_flaws.max(*act);
-            y.denergy += e.dot(&(y.dvel - y.dvel_gravity));
+            y.denergy += e.dot(&(y.dvel - a_gravity));
         });
     av_alpha
         .par_iter_mut()

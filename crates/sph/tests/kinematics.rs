@@ -30,12 +30,12 @@ fn linear_velocity_field_gradient_is_exact_with_correction() {
     let rates = sim.rates().unwrap();
     for (a, r) in rates.particle.iter().enumerate() {
         assert!(r.corrected, "particle {a} with {} neighbours fell back to C = I", r.neighbours);
-        let err = (r.grad_v - l).abs().max();
+        let err = (rates.velocity_gradient[a] - l).abs().max();
         assert!(err < 1e-11 * l.abs().max(), "particle {a}: |∇v − L| = {err}");
     }
     let off = sim_without_correction(&sim);
     let rates = off.rates().unwrap();
-    let surface_error = rates.particle.iter().map(|r| (r.grad_v - l).abs().max()).fold(0.0, f64::max);
+    let surface_error = rates.velocity_gradient.iter().map(|g| (g - l).abs().max()).fold(0.0, f64::max);
     assert!(
         surface_error > 0.05 * l.abs().max(),
         "without the correction the surface error must show ({surface_error})"

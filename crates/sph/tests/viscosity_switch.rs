@@ -41,7 +41,8 @@ fn rate_follows_the_formula_in_compression_and_expansion() {
         let p = sim.particles();
         for (a, r) in rates.particle.iter().enumerate() {
             assert!(r.corrected);
-            assert!((r.grad_v - Matrix3::identity() * (sign * k)).abs().max() < 1e-11 * k);
+            let grad_v = rates.velocity_gradient[a];
+            assert!((grad_v - Matrix3::identity() * (sign * k)).abs().max() < 1e-11 * k);
             let alpha = p.av_alpha[a];
             let decay = -(alpha - switch.alpha_min) * switch.decay * r.signal_speed / p.h[a];
             let source = if sign < 0.0 { 3.0 * k * (alpha_max - alpha) } else { 0.0 };
