@@ -317,32 +317,48 @@ fn wide_particles(h: &[f64], h_max: f64) -> (f64, Vec<u32>) {
     (h_cells, wide)
 }
 
-/// Neighbour indices of every particle in compressed-row form.
-#[derive(Clone, Debug, Default, PartialEq)]
+/// Neighbour indices of every particle: the rows are stored in blocks, each block the rows
+/// one piece of the search found, in the order it found them, so that a search that runs in
+/// parallel pieces keeps its rows where it wrote them instead of copying them into one array
+/// in particle order (the copy held the list twice: at the list's size, the largest
+/// allocation of a run, the peak of its memory).
+#[derive(Clone, Debug, Default)]
 pub struct NeighbourList {
-    /// Particle a's neighbours are `indices[offsets[a]..offsets[a + 1]]`.
-    pub offsets: Vec<usize>,
-    pub indices: Vec<u32>,
+    blocks: Vec<Vec<u32>>,
+    /// Particle a's row is `blocks[at[a][0]][at[a][1]..at[a][2]]`.
+    at: Vec<[u32; 3]>,
 }
 
 impl NeighbourList {
     pub fn neighbours(&self, a: usize) -> &[u32] {
-        &self.indices[self.offsets[a]..self.offsets[a + 1]]
+        let [block, start, end] = self.at[a];
+        &self.blocks[block as usize][start as usize..end as usize]
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.at.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.at.is_empty()
+    }
+
+    /// Number of entries, Σ_a (neighbours of a).
+    pub fn entries(&self) -> usize {
+        self.blocks.iter().map(Vec::len).sum()
     }
 
     fn from_rows(rows: Vec<Vec<u32>>) -> Self {
-        let mut offsets = Vec::with_capacity(rows.len() + 1);
-        offsets.push(0);
-        let mut total = 0;
-        for r in &rows {
-            total += r.len();
-            offsets.push(total);
-        }
-        let mut indices = Vec::with_capacity(total);
-        for r in rows {
-            indices.extend(r);
-        }
-        Self { offsets, indices }
+        let at = rows.iter().enumerate().map(|(a, r)| [a as u32, 0, r.len() as u32]).collect();
+        Self { blocks: rows, at }
+    }
+}
+
+/// Lists are equal when every particle's row is.
+impl PartialEq for NeighbourList {
+    fn eq(&self, o: &Self) -> bool {
+        self.len() == o.len() && (0..self.len()).all(|a| self.neighbours(a) == o.neighbours(a))
     }
 }
 
@@ -421,16 +437,19 @@ impl CellGrid {
             counts: Vec<u32>,
             indices: Vec<u32>,
         }
+        // Each piece gathers its rows in its thread's scratch space and keeps an exact-size
+        // copy, so that no block holds spare capacity.
         let chunks: Vec<Chunk> = (0..cells.div_ceil(CELLS_PER_CHUNK))
             .into_par_iter()
-            .map(|chunk| {
+            .map_init(Vec::new, |scratch: &mut Vec<u32>, chunk| {
                 let first = chunk * CELLS_PER_CHUNK;
                 let last = (first + CELLS_PER_CHUNK).min(cells);
                 let members = cell_starts[last] - cell_starts[first];
+                scratch.clear();
                 let mut out = Chunk {
                     particles: Vec::with_capacity(members),
                     counts: Vec::with_capacity(members),
-                    indices: Vec::with_capacity(members * 64),
+                    indices: std::mem::take(scratch),
                 };
                 let mut runs = Vec::with_capacity(9);
                 let mut block: Vec<[f64; 4]> = Vec::new();
@@ -482,32 +501,20 @@ impl CellGrid {
                         out.counts.push((out.indices.len() - before) as u32);
                     }
                 }
+                *scratch = std::mem::take(&mut out.indices);
+                out.indices = scratch.clone();
                 out
             })
             .collect();
-        let mut counts = vec![0usize; n];
-        for c in &chunks {
+        let mut at = vec![[0u32; 3]; n];
+        for (block, c) in chunks.iter().enumerate() {
+            let mut start = 0;
             for (&a, &k) in c.particles.iter().zip(&c.counts) {
-                counts[a as usize] = k as usize;
+                at[a as usize] = [block as u32, start, start + k];
+                start += k;
             }
         }
-        let mut offsets = Vec::with_capacity(n + 1);
-        offsets.push(0);
-        let mut total = 0;
-        for k in counts {
-            total += k;
-            offsets.push(total);
-        }
-        let mut indices = vec![0u32; total];
-        for c in &chunks {
-            let mut at = 0;
-            for (&a, &k) in c.particles.iter().zip(&c.counts) {
-                let (k, dst) = (k as usize, offsets[a as usize]);
-                indices[dst..dst + k].copy_from_slice(&c.indices[at..at + k]);
-                at += k;
-            }
-        }
-        NeighbourList { offsets, indices }
+        NeighbourList { blocks: chunks.into_iter().map(|c| c.indices).collect(), at }
     }
 }
 

@@ -23,7 +23,7 @@ fn assert_same(pos: &[Vector3<f64>], h: &[f64], domain: &Domain) -> usize {
     for a in 0..pos.len() {
         assert_eq!(fast.neighbours(a), slow.neighbours(a), "particle {a}");
     }
-    fast.indices.len()
+    fast.entries()
 }
 
 #[test]
