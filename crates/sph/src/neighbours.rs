@@ -317,22 +317,73 @@ fn wide_particles(h: &[f64], h_max: f64) -> (f64, Vec<u32>) {
     (h_cells, wide)
 }
 
-/// Neighbour indices of every particle: the rows are stored in blocks, each block the rows
-/// one piece of the search found, in the order it found them, so that a search that runs in
-/// parallel pieces keeps its rows where it wrote them instead of copying them into one array
-/// in particle order (the copy held the list twice: at the list's size, the largest
-/// allocation of a run, the peak of its memory).
+/// Neighbour indices of every particle.
+///
+/// Each row (its indices ascending) is stored as 16-bit gaps, g = b_i − b_{i−1} − 1 with
+/// b_{−1} = −1; a gap that does not fit is the marker [`ESCAPE`] followed by the index itself
+/// in two halves. Particles are in cell order, so a row's indices come in runs of nearby
+/// values: the gaps almost always fit, and the list takes half the bytes of 32-bit indices
+/// (it is the largest array of a run). The rows are kept in the blocks the parallel search
+/// wrote them, in the order it found them, rather than copied into one array in particle
+/// order (the copy held the list twice, the peak of a run's memory).
 #[derive(Clone, Debug, Default)]
 pub struct NeighbourList {
-    blocks: Vec<Vec<u32>>,
+    blocks: Vec<Vec<u16>>,
     /// Particle a's row is `blocks[at[a][0]][at[a][1]..at[a][2]]`.
     at: Vec<[u32; 3]>,
 }
 
+/// The marker of a gap of 2¹⁶ − 1 or more: the next two values are the index's high and low
+/// halves.
+const ESCAPE: u16 = u16::MAX;
+
+/// Appends the encoding of `row` (strictly ascending) to `out`.
+fn encode_row(row: &[u32], out: &mut Vec<u16>) {
+    let mut previous = u32::MAX;
+    for &b in row {
+        let gap = b.wrapping_sub(previous).wrapping_sub(1);
+        if gap < u32::from(ESCAPE) {
+            out.push(gap as u16);
+        } else {
+            out.extend([ESCAPE, (b >> 16) as u16, b as u16]);
+        }
+        previous = b;
+    }
+}
+
+/// One particle's neighbours in ascending order, decoded as they are read.
+#[derive(Clone, Debug)]
+pub struct Row<'a> {
+    data: std::slice::Iter<'a, u16>,
+    current: u32,
+}
+
+impl Iterator for Row<'_> {
+    type Item = u32;
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<u32> {
+        let g = *self.data.next()?;
+        self.current = if g != ESCAPE { self.current.wrapping_add(u32::from(g) + 1) } else { self.escaped() };
+        Some(self.current)
+    }
+}
+
+impl Row<'_> {
+    /// The index after an [`ESCAPE`] (rare: kept out of the loop that reads rows).
+    #[cold]
+    #[inline(never)]
+    fn escaped(&mut self) -> u32 {
+        let mut half = || u32::from(*self.data.next().expect("an escape is followed by two halves"));
+        let high = half();
+        (high << 16) | half()
+    }
+}
+
 impl NeighbourList {
-    pub fn neighbours(&self, a: usize) -> &[u32] {
+    pub fn neighbours(&self, a: usize) -> Row<'_> {
         let [block, start, end] = self.at[a];
-        &self.blocks[block as usize][start as usize..end as usize]
+        Row { data: self.blocks[block as usize][start as usize..end as usize].iter(), current: u32::MAX }
     }
 
     /// Number of particles.
@@ -346,19 +397,32 @@ impl NeighbourList {
 
     /// Number of entries, Σ_a (neighbours of a).
     pub fn entries(&self) -> usize {
-        self.blocks.iter().map(Vec::len).sum()
+        (0..self.len()).map(|a| self.neighbours(a).count()).sum()
+    }
+
+    /// Bytes the rows take (their encoding and where each starts).
+    pub fn bytes(&self) -> usize {
+        self.blocks.iter().map(|b| 2 * b.len()).sum::<usize>() + 12 * self.at.len()
     }
 
     fn from_rows(rows: Vec<Vec<u32>>) -> Self {
-        let at = rows.iter().enumerate().map(|(a, r)| [a as u32, 0, r.len() as u32]).collect();
-        Self { blocks: rows, at }
+        let mut data = Vec::new();
+        let at = rows
+            .iter()
+            .map(|r| {
+                let start = data.len() as u32;
+                encode_row(r, &mut data);
+                [0, start, data.len() as u32]
+            })
+            .collect();
+        Self { blocks: vec![data], at }
     }
 }
 
 /// Lists are equal when every particle's row is.
 impl PartialEq for NeighbourList {
     fn eq(&self, o: &Self) -> bool {
-        self.len() == o.len() && (0..self.len()).all(|a| self.neighbours(a) == o.neighbours(a))
+        self.len() == o.len() && (0..self.len()).all(|a| self.neighbours(a).eq(o.neighbours(a)))
     }
 }
 
@@ -434,87 +498,92 @@ impl CellGrid {
         struct Chunk {
             /// Particle indices, in the order their rows were found.
             particles: Vec<u32>,
-            counts: Vec<u32>,
-            indices: Vec<u32>,
+            /// The length of each row's encoding.
+            lengths: Vec<u32>,
+            encoded: Vec<u16>,
         }
-        // Each piece gathers its rows in its thread's scratch space and keeps an exact-size
+        // Each piece encodes its rows in its thread's scratch space and keeps an exact-size
         // copy, so that no block holds spare capacity.
         let chunks: Vec<Chunk> = (0..cells.div_ceil(CELLS_PER_CHUNK))
             .into_par_iter()
-            .map_init(Vec::new, |scratch: &mut Vec<u32>, chunk| {
-                let first = chunk * CELLS_PER_CHUNK;
-                let last = (first + CELLS_PER_CHUNK).min(cells);
-                let members = cell_starts[last] - cell_starts[first];
-                scratch.clear();
-                let mut out = Chunk {
-                    particles: Vec::with_capacity(members),
-                    counts: Vec::with_capacity(members),
-                    indices: std::mem::take(scratch),
-                };
-                let mut runs = Vec::with_capacity(9);
-                let mut block: Vec<[f64; 4]> = Vec::new();
-                let mut block_ids: Vec<u32> = Vec::new();
-                let mut lanes = Lanes::default();
-                for cell in first..last {
-                    let (lo, hi) = (cell_starts[cell], cell_starts[cell + 1]);
-                    let c = self.coord_of[self.order[lo] as usize];
-                    let k = [1, 1, 1];
-                    self.block_runs(&c, &k, &mut runs);
-                    block.clear();
-                    block_ids.clear();
-                    for range in runs.iter().cloned() {
-                        block.extend_from_slice(&self.sorted[range.clone()]);
-                        block_ids.extend_from_slice(&self.order[range]);
-                    }
-                    for &b in &self.wide {
-                        if !self.in_block(&c, &k, &self.coord_of[b as usize]) {
-                            block.push(self.sorted_entry(b as usize));
-                            block_ids.push(b);
+            .map_init(
+                || (Vec::new(), Vec::new()),
+                |(scratch, row): &mut (Vec<u16>, Vec<u32>), chunk| {
+                    let first = chunk * CELLS_PER_CHUNK;
+                    let last = (first + CELLS_PER_CHUNK).min(cells);
+                    let members = cell_starts[last] - cell_starts[first];
+                    scratch.clear();
+                    let mut out = Chunk {
+                        particles: Vec::with_capacity(members),
+                        lengths: Vec::with_capacity(members),
+                        encoded: Vec::new(),
+                    };
+                    let mut runs = Vec::with_capacity(9);
+                    let mut block: Vec<[f64; 4]> = Vec::new();
+                    let mut block_ids: Vec<u32> = Vec::new();
+                    let mut lanes = Lanes::default();
+                    for cell in first..last {
+                        let (lo, hi) = (cell_starts[cell], cell_starts[cell + 1]);
+                        let c = self.coord_of[self.order[lo] as usize];
+                        let k = [1, 1, 1];
+                        self.block_runs(&c, &k, &mut runs);
+                        block.clear();
+                        block_ids.clear();
+                        for range in runs.iter().cloned() {
+                            block.extend_from_slice(&self.sorted[range.clone()]);
+                            block_ids.extend_from_slice(&self.order[range]);
                         }
-                    }
-                    if self.open {
-                        lanes.fill(&block);
-                    }
-                    for s in lo..hi {
-                        let a = self.order[s] as usize;
-                        let before = out.indices.len();
-                        let [x, y, z, ha] = self.sorted[s];
-                        if ha > self.h_cells {
-                            self.for_each_neighbour(a, |b, _, _, _| out.indices.push(b as u32));
-                        } else if self.open {
-                            lanes.within(&[x, y, z], ha, self.reach, |i| {
-                                let b = block_ids[i];
-                                if b as usize != a {
-                                    out.indices.push(b);
-                                }
-                            });
-                        } else {
-                            let xa = Vector3::new(x, y, z);
-                            for (q, &b) in block.iter().zip(&block_ids) {
-                                if b as usize != a && self.pair(&xa, ha, q).is_some() {
-                                    out.indices.push(b);
-                                }
+                        for &b in &self.wide {
+                            if !self.in_block(&c, &k, &self.coord_of[b as usize]) {
+                                block.push(self.sorted_entry(b as usize));
+                                block_ids.push(b);
                             }
                         }
-                        out.indices[before..].sort_unstable();
-                        out.particles.push(a as u32);
-                        out.counts.push((out.indices.len() - before) as u32);
+                        if self.open {
+                            lanes.fill(&block);
+                        }
+                        for s in lo..hi {
+                            let a = self.order[s] as usize;
+                            row.clear();
+                            let [x, y, z, ha] = self.sorted[s];
+                            if ha > self.h_cells {
+                                self.for_each_neighbour(a, |b, _, _, _| row.push(b as u32));
+                            } else if self.open {
+                                lanes.within(&[x, y, z], ha, self.reach, |i| {
+                                    let b = block_ids[i];
+                                    if b as usize != a {
+                                        row.push(b);
+                                    }
+                                });
+                            } else {
+                                let xa = Vector3::new(x, y, z);
+                                for (q, &b) in block.iter().zip(&block_ids) {
+                                    if b as usize != a && self.pair(&xa, ha, q).is_some() {
+                                        row.push(b);
+                                    }
+                                }
+                            }
+                            row.sort_unstable();
+                            let before = scratch.len();
+                            encode_row(row, scratch);
+                            out.particles.push(a as u32);
+                            out.lengths.push((scratch.len() - before) as u32);
+                        }
                     }
-                }
-                *scratch = std::mem::take(&mut out.indices);
-                out.indices = scratch.clone();
-                out
-            })
+                    out.encoded = scratch.clone();
+                    out
+                },
+            )
             .collect();
         let mut at = vec![[0u32; 3]; n];
         for (block, c) in chunks.iter().enumerate() {
             let mut start = 0;
-            for (&a, &k) in c.particles.iter().zip(&c.counts) {
+            for (&a, &k) in c.particles.iter().zip(&c.lengths) {
                 at[a as usize] = [block as u32, start, start + k];
                 start += k;
             }
         }
-        NeighbourList { blocks: chunks.into_iter().map(|c| c.indices).collect(), at }
+        NeighbourList { blocks: chunks.into_iter().map(|c| c.encoded).collect(), at }
     }
 }
 
@@ -543,4 +612,28 @@ pub fn brute_force(pos: &[Vector3<f64>], h: &[f64], domain: &Domain) -> Neighbou
         })
         .collect();
     NeighbourList::from_rows(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows with gaps that fit 16 bits, gaps that do not (the escape), index 0 and the largest
+    /// indices, and empty rows decode to themselves.
+    #[test]
+    fn rows_decode_to_the_indices_encoded() {
+        let rows = vec![
+            vec![0, 1, 2, 65_534, 65_535, 65_536, 131_072, 131_073],
+            vec![],
+            vec![70_000],
+            vec![5, 65_540, 65_541, u32::MAX - 1, u32::MAX],
+            vec![65_535],
+            vec![65_534, 131_069, 131_070],
+        ];
+        let list = NeighbourList::from_rows(rows.clone());
+        for (a, r) in rows.iter().enumerate() {
+            assert_eq!(&list.neighbours(a).collect::<Vec<_>>(), r, "row {a}");
+        }
+        assert_eq!(list.entries(), rows.iter().map(Vec::len).sum::<usize>());
+    }
 }

@@ -335,7 +335,7 @@ impl PairPass<'_> {
         let mut count = 0;
         let mut next = Staged { a, b: [a; LANES], x: [F64s::ZERO; 3], r2: F64s::ZERO };
         let mut n = 0;
-        for &b in self.candidates.neighbours(a) {
+        for b in self.candidates.neighbours(a) {
             let b = b as usize;
             let nb = &self.one.partners[b];
             let [dx, dy, dz] = if self.open {

@@ -21,7 +21,11 @@ fn assert_same(pos: &[Vector3<f64>], h: &[f64], domain: &Domain) -> usize {
     let fast = neighbour_list(pos, h, domain).unwrap();
     let slow = brute_force(pos, h, domain);
     for a in 0..pos.len() {
-        assert_eq!(fast.neighbours(a), slow.neighbours(a), "particle {a}");
+        assert_eq!(
+            fast.neighbours(a).collect::<Vec<_>>(),
+            slow.neighbours(a).collect::<Vec<_>>(),
+            "particle {a}"
+        );
     }
     fast.entries()
 }
@@ -109,8 +113,7 @@ fn a_few_wide_particles_keep_the_cells_small_and_equal_brute_force() {
         let edge = grid.cell_size().iter().cloned().fold(0.0, f64::max);
         let far = list
             .neighbours(100)
-            .iter()
-            .filter(|&&b| domain.separation(&pos[100], &pos[b as usize]).norm() > 2.0 * edge);
+            .filter(|&b| domain.separation(&pos[100], &pos[b as usize]).norm() > 2.0 * edge);
         assert!(far.count() > 10);
     }
 }

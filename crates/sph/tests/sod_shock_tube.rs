@@ -436,8 +436,7 @@ fn smooth_initial_density(p: &mut Particles, domain: &Domain, kernel: Kernel, et
             let own = p.mass[a] * kernel.w(0.0, p.h[a]);
             let others: f64 = list
                 .neighbours(a)
-                .iter()
-                .map(|&b| {
+                .map(|b| {
                     let b = b as usize;
                     let r = domain.separation(&p.pos[a], &p.pos[b]).norm();
                     p.mass[b] * kernel.w(r, 0.5 * (p.h[a] + p.h[b]))
