@@ -84,7 +84,9 @@ pub struct Rates {
     /// The pressure used: the EOS value, with tension reduced by (1 − D).
     pub pressure: Vec<f64>,
     pub sound_speed: Vec<f64>,
-    /// The gravitational potential Φ (J/kg) of each particle; empty when self-gravity is off.
+    /// The gravitational potential Φ (J/kg) of each particle; filled only by
+    /// [`crate::Simulation::rates`] with self-gravity on (a step does not sum it: the energy
+    /// diagnostics evaluate it themselves).
     pub gravitational_potential: Vec<f64>,
     /// The part of dv/dt that self-gravity gives; empty when it is off.
     pub gravity_acceleration: Vec<Vector3<f64>>,
@@ -298,7 +300,7 @@ impl PairPass<'_> {
         &self,
         art_stress: &A,
         xsph: &X,
-        gradients: Gradients,
+        detail: Detail,
     ) -> (Vec<ParticleRate>, Vec<Matrix3<f64>>) {
         let one = |a: usize| {
             let sums = match self.isa {
@@ -310,9 +312,9 @@ impl PairPass<'_> {
             self.particle(a, sums)
         };
         let all = (0..self.p.len()).into_par_iter();
-        match gradients {
-            Gradients::Keep => all.map(one).unzip(),
-            Gradients::Drop => (all.map(|a| one(a).0).collect(), Vec::new()),
+        match detail {
+            Detail::Full => all.map(one).unzip(),
+            Detail::Step => (all.map(|a| one(a).0).collect(), Vec::new()),
         }
     }
 
@@ -458,25 +460,22 @@ impl PairPass<'_> {
 /// Evaluates every time derivative of `p`. `candidates` must hold, for every particle, at
 /// least all partners with r_ab < 2 h_ab at the current positions (a Verlet list built
 /// with a skin qualifies); the pair rule itself is applied here.
-pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context, gradients: Gradients) -> Rates {
-    evaluate_on(p, candidates, ctx, gradients, Isa::detect())
+pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail: Detail) -> Rates {
+    evaluate_on(p, candidates, ctx, detail, Isa::detect())
 }
 
-/// Whether an evaluation keeps every particle's velocity gradient
-/// ([`Rates::velocity_gradient`]).
+/// What an evaluation returns besides what a step integrates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum Gradients {
-    Keep,
-    Drop,
+pub enum Detail {
+    /// Also every particle's velocity gradient and, with self-gravity, its potential
+    /// ([`Rates::velocity_gradient`], [`Rates::gravitational_potential`]): for outputs and
+    /// tests.
+    Full,
+    /// What a step needs, no more.
+    Step,
 }
 
-fn evaluate_on(
-    p: &Particles,
-    candidates: &NeighbourList,
-    ctx: &Context,
-    gradients: Gradients,
-    isa: Isa,
-) -> Rates {
+fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail: Detail, isa: Isa) -> Rates {
     let one = pass_one(p, ctx);
     let cfg = ctx.config;
     let kernel = cfg.kernel;
@@ -492,16 +491,22 @@ fn evaluate_on(
     });
     let xsph_term = cfg.xsph.map(|_| equations::xsph::Xsph { kernel });
     let (mut particle, velocity_gradient) = match (&art_term, &xsph_term) {
-        (Some(a), Some(x)) => pass.rates(a, x, gradients),
-        (Some(a), None) => pass.rates(a, &Off, gradients),
-        (None, Some(x)) => pass.rates(&Off, x, gradients),
-        (None, None) => pass.rates(&Off, &Off, gradients),
+        (Some(a), Some(x)) => pass.rates(a, x, detail),
+        (Some(a), None) => pass.rates(a, &Off, detail),
+        (None, Some(x)) => pass.rates(&Off, x, detail),
+        (None, None) => pass.rates(&Off, &Off, detail),
     };
     let (gravitational_potential, gravity_acceleration) = match &cfg.self_gravity {
         Some(g) => {
-            let fields = gravity::field(&Sources { pos: &p.pos, mass: &p.mass, h: &p.h }, g, kernel);
-            particle.par_iter_mut().zip(&fields).for_each(|(r, f)| r.dvel += f.acceleration);
-            fields.iter().map(|f| (f.potential, f.acceleration)).unzip()
+            let src = Sources { pos: &p.pos, mass: &p.mass, h: &p.h };
+            let (potential, acceleration): (Vec<f64>, Vec<Vector3<f64>>) = match detail {
+                Detail::Full => {
+                    gravity::field(&src, g, kernel).iter().map(|f| (f.potential, f.acceleration)).unzip()
+                }
+                Detail::Step => (Vec::new(), gravity::accelerations(&src, g, kernel)),
+            };
+            particle.par_iter_mut().zip(&acceleration).for_each(|(r, a)| r.dvel += a);
+            (potential, acceleration)
         }
         None => (Vec::new(), Vec::new()),
     };
@@ -580,9 +585,9 @@ mod tests {
                 config: sim.config(),
                 domain: sim.domain(),
             };
-            let baseline = evaluate_on(p, &list, &ctx, Gradients::Keep, Isa::Baseline);
+            let baseline = evaluate_on(p, &list, &ctx, Detail::Full, Isa::Baseline);
             assert!(baseline.particle.iter().any(|r| r.max_av_mu > 0.0), "no approaching pair");
-            let detected = evaluate_on(p, &list, &ctx, Gradients::Keep, Isa::detect());
+            let detected = evaluate_on(p, &list, &ctx, Detail::Full, Isa::detect());
             assert_eq!(format!("{baseline:?}"), format!("{detected:?}"), "{:?}", Isa::detect());
         }
     }

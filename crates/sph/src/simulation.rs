@@ -9,7 +9,7 @@ use crate::gravity::{self, Sources};
 use crate::material::Material;
 use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
-use crate::rates::{evaluate, Context, Gradients, ParticleRate, Rates};
+use crate::rates::{evaluate, Context, Detail, ParticleRate, Rates};
 use crate::rheology::YieldState;
 use crate::time_step;
 use crate::validation::{check_finite, validate};
@@ -289,17 +289,17 @@ impl Simulation {
     /// ([`Rates::velocity_gradient`]).
     pub fn rates(&self) -> Result<Rates, SphError> {
         let list = self.candidates()?;
-        Ok(self.rates_on(&self.particles, &list, Gradients::Keep))
+        Ok(self.rates_on(&self.particles, &list, Detail::Full))
     }
 
-    fn rates_on(&self, p: &Particles, candidates: &NeighbourList, gradients: Gradients) -> Rates {
+    fn rates_on(&self, p: &Particles, candidates: &NeighbourList, detail: Detail) -> Rates {
         let ctx = Context {
             materials: &self.materials,
             ranges: &self.ranges,
             config: &self.config,
             domain: &self.domain,
         };
-        evaluate(p, candidates, &ctx, gradients)
+        evaluate(p, candidates, &ctx, detail)
     }
 
     /// The Verlet list of the current state: partners out to 2 h_ab (1 + skin).
@@ -373,7 +373,7 @@ impl Simulation {
         self.refresh_list()?;
         let list = &self.list.as_ref().expect("refresh_list keeps a list").list;
         self.evaluations += 1;
-        Ok(self.rates_on(&self.particles, list, Gradients::Drop))
+        Ok(self.rates_on(&self.particles, list, Detail::Step))
     }
 
     /// Sorts particles by material, and by cell inside each material range.

@@ -598,8 +598,14 @@ fn encounter_bodies_speed_report() {
             num += (f.acceleration - e.acceleration).norm_squared();
             den += e.acceleration.norm_squared();
         }
+        let mut best_step = f64::INFINITY;
+        for _ in 0..15 {
+            let leaf = SelfGravity::default().leaf_size;
+            let (_, t) = timed(|| Octree::build(&src, theta, leaf).accelerations(Kernel::CubicSpline, G));
+            best_step = best_step.min(t);
+        }
         println!(
-            "  θ = {theta}: {best:.4} s per build and field, rms force error {:.2e}",
+            "  θ = {theta}: {best:.4} s per build and field, {best_step:.4} s per build and accelerations (a step's), rms force error {:.2e}",
             (num / den).sqrt()
         );
     }

@@ -125,6 +125,18 @@ pub fn field(src: &Sources, cfg: &SelfGravity, kernel: Kernel) -> Vec<Field> {
     }
 }
 
+/// The acceleration at every particle, by the summation `cfg` chooses: [`field`]'s, without
+/// the potential where the tree can skip it.
+pub fn accelerations(src: &Sources, cfg: &SelfGravity, kernel: Kernel) -> Vec<Vector3<f64>> {
+    match cfg.summation {
+        Summation::Direct => {
+            direct(src, kernel, cfg.gravitational_constant).into_iter().map(|f| f.acceleration).collect()
+        }
+        Summation::Tree => Octree::build(src, cfg.opening_angle, cfg.leaf_size)
+            .accelerations(kernel, cfg.gravitational_constant),
+    }
+}
+
 /// ½ Σ m Φ (J), summed in index order.
 pub fn potential_energy(mass: &[f64], potential: &[f64]) -> f64 {
     0.5 * mass.iter().zip(potential).map(|(m, p)| m * p).sum::<f64>()

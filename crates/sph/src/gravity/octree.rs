@@ -343,7 +343,7 @@ impl Octree {
     pub fn field_at(&self, kernel: Kernel, gravitational_constant: f64, x: Vector3<f64>, h: f64) -> Field {
         let target = [x.x, x.y, x.z, 0.0, h];
         let mut out = [Field::default()];
-        self.group_field(&mut Lists::default(), kernel, gravitational_constant, &[target], &mut out);
+        self.group_field::<true>(&mut Lists::default(), kernel, gravitational_constant, &[target], &mut out);
         out[0]
     }
 
@@ -352,6 +352,18 @@ impl Octree {
     /// for all its particles (Barnes 1990). Each particle's sum is over its group's lists in
     /// their fixed order, so the order of the groups' work changes no result.
     pub fn field(&self, kernel: Kernel, gravitational_constant: f64) -> Vec<Field> {
+        self.fields::<true>(kernel, gravitational_constant)
+    }
+
+    /// The acceleration at every particle, as [`Octree::field`] gives it (the same bits),
+    /// without summing the potential: what a step needs (the potential is only read for the
+    /// energy, by [`Octree::field`]).
+    pub fn accelerations(&self, kernel: Kernel, gravitational_constant: f64) -> Vec<Vector3<f64>> {
+        self.fields::<false>(kernel, gravitational_constant).into_iter().map(|f| f.acceleration).collect()
+    }
+
+    /// [`Octree::field`], with the potential summed only if `POTENTIAL` (zero otherwise).
+    fn fields<const POTENTIAL: bool>(&self, kernel: Kernel, gravitational_constant: f64) -> Vec<Field> {
         let mut groups = Vec::new();
         let mut i = 0;
         while i < self.nodes.len() {
@@ -367,7 +379,13 @@ impl Octree {
             .par_iter()
             .map_init(Lists::default, |lists, &(start, end)| {
                 let mut out = vec![Field::default(); end - start];
-                self.group_field(lists, kernel, gravitational_constant, &self.bodies[start..end], &mut out);
+                self.group_field::<POTENTIAL>(
+                    lists,
+                    kernel,
+                    gravitational_constant,
+                    &self.bodies[start..end],
+                    &mut out,
+                );
                 out
             })
             .collect();
@@ -386,7 +404,7 @@ impl Octree {
     /// the module doc (with the group's largest h), and then it passes them for every
     /// particle of the group. A leaf that is not taken whole is Newtonian pair by pair when
     /// that distance is at least its reach plus the group's largest h, and near otherwise.
-    fn group_field(
+    fn group_field<const POTENTIAL: bool>(
         &self,
         lists: &mut Lists,
         kernel: Kernel,
@@ -445,8 +463,8 @@ impl Octree {
             let (acc, pot) = match avx2 {
                 #[cfg(target_arch = "x86_64")]
                 // SAFETY: `avx2` is true only where the machine has AVX2.
-                true => unsafe { list_sums_avx2(kernel, lists, &x, h) },
-                _ => list_sums(kernel, lists, &x, h),
+                true => unsafe { list_sums_avx2::<POTENTIAL>(kernel, lists, &x, h) },
+                _ => list_sums::<POTENTIAL>(kernel, lists, &x, h),
             };
             *f = Field { acceleration: acc * acc_unit, potential: pot * pot_unit };
         }
@@ -454,24 +472,30 @@ impl Octree {
 }
 
 /// A target's field from its group's lists (the group's [`Frame`] and units, G = 1), in the
-/// fixed order cells, far particles, near particles.
+/// fixed order cells, far particles, near particles; the potential is summed only if
+/// `POTENTIAL` (it is zero otherwise, and the acceleration the same bits either way).
 #[inline(always)]
-fn list_sums(kernel: Kernel, lists: &Lists, x: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
-    list_sums_with(kernel, lists, x, h, newton_sum)
+fn list_sums<const POTENTIAL: bool>(
+    kernel: Kernel,
+    lists: &Lists,
+    x: &[f32; 3],
+    h: f32,
+) -> (Vector3<f64>, f64) {
+    list_sums_with::<POTENTIAL>(kernel, lists, x, h, newton_sum::<POTENTIAL>)
 }
 
 /// [`list_sums`] with the far particles summed by `newton`.
 #[inline(always)]
-fn list_sums_with(
+fn list_sums_with<const POTENTIAL: bool>(
     kernel: Kernel,
     lists: &Lists,
     x: &[f32; 3],
     h: f32,
     newton: impl Fn(&[BodyBlock], &[f32; 3]) -> (Vector3<f64>, f64),
 ) -> (Vector3<f64>, f64) {
-    let (acc_c, pot_c) = cell_sum(&lists.cells.blocks, x);
+    let (acc_c, pot_c) = cell_sum::<POTENTIAL>(&lists.cells.blocks, x);
     let (acc_f, pot_f) = newton(&lists.far.blocks, x);
-    let (acc_n, pot_n) = near_sum_for(kernel, &lists.near.blocks, x, h);
+    let (acc_n, pot_n) = near_sum_for::<POTENTIAL>(kernel, &lists.near.blocks, x, h);
     (acc_c + acc_f + acc_n, pot_c + pot_f + pot_n)
 }
 
@@ -479,9 +503,14 @@ fn list_sums_with(
 /// arithmetic is IEEE-754 per lane, so the bits are those of [`list_sums`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn list_sums_avx2(kernel: Kernel, lists: &Lists, x: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+unsafe fn list_sums_avx2<const POTENTIAL: bool>(
+    kernel: Kernel,
+    lists: &Lists,
+    x: &[f32; 3],
+    h: f32,
+) -> (Vector3<f64>, f64) {
     // SAFETY: this function only runs where the machine has AVX2.
-    list_sums_with(kernel, lists, x, h, |b, t| unsafe { newton_sum_avx2(b, t) })
+    list_sums_with::<POTENTIAL>(kernel, lists, x, h, |b, t| unsafe { newton_sum_avx2::<POTENTIAL>(b, t) })
 }
 
 /// [`newton_sum`] written with AVX2 instructions, one block per register: the compiler keeps
@@ -490,7 +519,7 @@ unsafe fn list_sums_avx2(kernel: Kernel, lists: &Lists, x: &[f32; 3], h: f32) ->
 /// [`newton_sum`]'s expression in the same order, so the bits are its bits.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn newton_sum_avx2(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
+unsafe fn newton_sum_avx2<const POTENTIAL: bool>(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
     use std::arch::x86_64::*;
     let [tx, ty, tz] = t.map(|v| _mm256_set1_ps(v));
     let one = _mm256_set1_ps(1.0);
@@ -512,7 +541,9 @@ unsafe fn newton_sum_avx2(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, 
         let inv_r = _mm256_div_ps(one, _mm256_sqrt_ps(r2));
         let m_inv_r = _mm256_mul_ps(m, inv_r);
         let m_inv_r3 = _mm256_mul_ps(_mm256_mul_ps(m_inv_r, inv_r), inv_r);
-        p = _mm256_sub_ps(p, m_inv_r);
+        if POTENTIAL {
+            p = _mm256_sub_ps(p, m_inv_r);
+        }
         ax = _mm256_sub_ps(ax, _mm256_mul_ps(dx, m_inv_r3));
         ay = _mm256_sub_ps(ay, _mm256_mul_ps(dy, m_inv_r3));
         az = _mm256_sub_ps(az, _mm256_mul_ps(dz, m_inv_r3));
@@ -538,7 +569,7 @@ fn lane_total(lanes: &[f32; LANES]) -> f64 {
 /// The multipole field of `cells` at offset `t` (the group's [`Frame`] and units, G = 1):
 ///   Φ = −[M/r + dᵀQd/(2r⁵)],   a = −[M d/r³ − Q d/r⁵ + (5/2) (dᵀQd) d/r⁷].
 #[inline(always)]
-fn cell_sum(cells: &[CellBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
+fn cell_sum<const POTENTIAL: bool>(cells: &[CellBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
     let (mut ax, mut ay, mut az, mut p) =
         ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
     for b in cells {
@@ -555,7 +586,9 @@ fn cell_sum(cells: &[CellBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
             let qz = q[4][l] * dx + q[5][l] * dy + q[2][l] * dz;
             let dqd = dx * qx + dy * qy + dz * qz;
             let m = b.mass[l];
-            p[l] -= m * inv_r + 0.5 * dqd * inv_r5;
+            if POTENTIAL {
+                p[l] -= m * inv_r + 0.5 * dqd * inv_r5;
+            }
             let radial = m * inv_r3 + 2.5 * dqd * inv_r5 * inv_r2;
             ax[l] += qx * inv_r5 - dx * radial;
             ay[l] += qy * inv_r5 - dy * radial;
@@ -568,7 +601,7 @@ fn cell_sum(cells: &[CellBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
 /// Newton's field of the particles `bodies` at offset `t` (the group's [`Frame`] and
 /// units, G = 1).
 #[inline(always)]
-fn newton_sum(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
+fn newton_sum<const POTENTIAL: bool>(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
     let (mut ax, mut ay, mut az, mut p) =
         ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
     for b in bodies {
@@ -577,7 +610,9 @@ fn newton_sum(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
             let inv_r = 1.0 / (dx * dx + dy * dy + dz * dz).sqrt();
             let m_inv_r = b.mass[l] * inv_r;
             let m_inv_r3 = m_inv_r * inv_r * inv_r;
-            p[l] -= m_inv_r;
+            if POTENTIAL {
+                p[l] -= m_inv_r;
+            }
             ax[l] -= dx * m_inv_r3;
             ay[l] -= dy * m_inv_r3;
             az[l] -= dz * m_inv_r3;
@@ -591,7 +626,12 @@ fn newton_sum(bodies: &[BodyBlock], t: &[f32; 3]) -> (Vector3<f64>, f64) {
 /// `kernel` within it (the target itself included, for its self term). Every lane computes
 /// both and keeps one, so the loop has no branch and vectorises.
 #[inline(always)]
-fn near_sum(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+fn near_sum<const POTENTIAL: bool>(
+    kernel: Kernel,
+    near: &[BodyBlock],
+    t: &[f32; 3],
+    h: f32,
+) -> (Vector3<f64>, f64) {
     let (mut ax, mut ay, mut az, mut p) =
         ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
     for b in near {
@@ -612,7 +652,9 @@ fn near_sum(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector
                 let m_inv_r = m * inv_r;
                 (m_inv_r * inv_r * inv_r, -m_inv_r)
             };
-            p[l] += potential;
+            if POTENTIAL {
+                p[l] += potential;
+            }
             ax[l] -= dx * radial;
             ay[l] -= dy * radial;
             az[l] -= dz * radial;
@@ -624,10 +666,15 @@ fn near_sum(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector
 /// [`near_sum`] with the kernel fixed at compile time, so that its shapes' `match` folds away
 /// inside the lane loop.
 #[inline(always)]
-fn near_sum_for(kernel: Kernel, near: &[BodyBlock], t: &[f32; 3], h: f32) -> (Vector3<f64>, f64) {
+fn near_sum_for<const POTENTIAL: bool>(
+    kernel: Kernel,
+    near: &[BodyBlock],
+    t: &[f32; 3],
+    h: f32,
+) -> (Vector3<f64>, f64) {
     match kernel {
-        Kernel::CubicSpline => near_sum(Kernel::CubicSpline, near, t, h),
-        Kernel::WendlandC2 => near_sum(Kernel::WendlandC2, near, t, h),
+        Kernel::CubicSpline => near_sum::<POTENTIAL>(Kernel::CubicSpline, near, t, h),
+        Kernel::WendlandC2 => near_sum::<POTENTIAL>(Kernel::WendlandC2, near, t, h),
     }
 }
 
@@ -815,12 +862,18 @@ mod tests {
                 for t in tree.bodies.iter().step_by(7) {
                     let x = frame.offset(t);
                     let h = (t[4] * frame.inv_length) as f32;
-                    let base = list_sums(kernel, &lists, &x, h);
+                    let base = list_sums::<true>(kernel, &lists, &x, h);
                     // SAFETY: the machine has AVX2 (checked above).
-                    let avx2 = unsafe { list_sums_avx2(kernel, &lists, &x, h) };
+                    let avx2 = unsafe { list_sums_avx2::<true>(kernel, &lists, &x, h) };
+                    // SAFETY: as above.
+                    let without = unsafe { list_sums_avx2::<false>(kernel, &lists, &x, h) };
+                    let base_without = list_sums::<false>(kernel, &lists, &x, h);
                     assert_eq!(base.1.to_bits(), avx2.1.to_bits());
+                    assert_eq!((without.1, base_without.1), (0.0, 0.0));
                     for k in 0..3 {
                         assert_eq!(base.0[k].to_bits(), avx2.0[k].to_bits());
+                        assert_eq!(base.0[k].to_bits(), without.0[k].to_bits());
+                        assert_eq!(base.0[k].to_bits(), base_without.0[k].to_bits());
                     }
                 }
             }
