@@ -24,6 +24,7 @@ pub mod particles;
 pub mod rates;
 pub mod rheology;
 pub mod simulation;
+pub mod symmetric;
 pub mod time_step;
 mod validation;
 

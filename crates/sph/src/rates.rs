@@ -37,6 +37,7 @@ use crate::material::Material;
 use crate::neighbours::NeighbourList;
 use crate::particles::{permute_field, Particles};
 use crate::rheology::hooke_jaumann::stress_rate;
+use crate::symmetric::Symmetric;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -55,8 +56,8 @@ pub struct ParticleRate {
     pub denergy: f64,
     /// dh/dt (zero unless variable h is on).
     pub dh: f64,
-    /// dS/dt.
-    pub dstress: Matrix3<f64>,
+    /// dS/dt (symmetric).
+    pub dstress: Symmetric,
     /// d(D^(1/3))/dt at the activated count (zero for particles with too few neighbours or
     /// without an active flaw); the integrator holds D at its cap.
     pub ddamage_cbrt: f64,
@@ -427,7 +428,11 @@ impl PairPass<'_> {
         let enough = sums.count as usize >= cfg.min_neighbours;
         let mu = one.local[a].shear_modulus;
         let ddamage_cbrt = if enough { one.local[a].damage_rate } else { 0.0 };
-        let dstress = if mu > 0.0 { stress_rate(&grad_v, &p.stress[a], mu) } else { Matrix3::zeros() };
+        let dstress = if mu > 0.0 {
+            Symmetric::from_upper(&stress_rate(&grad_v, &p.stress[a], mu))
+        } else {
+            Symmetric::default()
+        };
         let dav_alpha = match cfg.viscosity_switch {
             Some(switch) => alpha_rate(me.av_alpha, grad_v.trace(), ca, ha, &switch, cfg.av_alpha),
             None => 0.0,

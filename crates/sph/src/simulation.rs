@@ -11,6 +11,7 @@ use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
 use crate::rates::{evaluate, Context, Detail, ParticleRate, Rates};
 use crate::rheology::YieldState;
+use crate::symmetric::Symmetric;
 use crate::time_step;
 use crate::validation::{check_finite, validate};
 use nalgebra::Vector3;
@@ -539,7 +540,7 @@ struct StepStart {
     density: Vec<f64>,
     energy: Vec<f64>,
     h: Vec<f64>,
-    stress: Vec<nalgebra::Matrix3<f64>>,
+    stress: Vec<Symmetric>,
     damage_cbrt: Vec<f64>,
     av_alpha: Vec<f64>,
 }
@@ -564,7 +565,9 @@ impl StepStart {
         self.vel.clear();
         self.vel.par_extend(p.vel.par_iter().zip(r.par_iter()).map(|(&v, r)| v + r.dvel * f));
         self.stress.clear();
-        self.stress.par_extend(p.stress.par_iter().zip(r.par_iter()).map(|(&s, r)| s + r.dstress * f));
+        self.stress.par_extend(
+            p.stress.par_iter().zip(r.par_iter()).map(|(s, r)| Symmetric::from_upper(s) + r.dstress * f),
+        );
     }
 }
 
@@ -587,7 +590,7 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
             *rho += r.ddensity * dt;
             *u += r.denergy * dt;
             *h += r.dh * dt;
-            *s += r.dstress * dt;
+            *s += r.dstress.to_matrix() * dt;
             *d += r.ddamage_cbrt * dt;
             *act = r.active_flaws;
         });
@@ -629,7 +632,7 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
             *rho = half.density[a] + y.ddensity * f;
             *u = half.energy[a] + y.denergy * f;
             *h = half.h[a] + y.dh * f;
-            *s = half.stress[a] + y.dstress * f;
+            *s = (half.stress[a] + y.dstress * f).to_matrix();
             *d = half.damage_cbrt[a] + y.ddamage_cbrt * f;
             *act = y.active_flaws.max(*act);
             y.denergy += e.dot(&(y.dvel - a_gravity));

@@ -125,7 +125,7 @@ pub(crate) fn choose(
                     let intact = 1.0 - p.damage_cbrt[a].powi(3);
                     if let Some(f) = s_floor.filter(|_| intact > 0.0) {
                         let s = intact * equivalent_stress(&p.stress[a]);
-                        let ds = intact * equivalent_stress(&r.dstress);
+                        let ds = intact * equivalent_stress(&r.dstress.to_matrix());
                         consider(rate(s, ds, f), StepLimit::Stress);
                     }
                     if let Some(max_change) = cfg.max_damage_change {

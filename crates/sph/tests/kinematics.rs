@@ -84,13 +84,13 @@ fn jaumann_rate_rotates_stress_with_the_material() {
             let p = sim.particles_mut();
             set_kinematics(p, &x0, omega * dt * (n + 1) as f64);
             for ((st, s_start), r) in p.stress.iter_mut().zip(&s_n).zip(&r0.particle) {
-                *st = s_start + r.dstress * dt;
+                *st = s_start + r.dstress.to_matrix() * dt;
             }
         }
         let r1 = sim.rates().unwrap();
         let p = sim.particles_mut();
         for (((st, s_start), a), b) in p.stress.iter_mut().zip(&s_n).zip(&r0.particle).zip(&r1.particle) {
-            *st = s_start + (a.dstress + b.dstress) * (0.5 * dt);
+            *st = s_start + (a.dstress + b.dstress).to_matrix() * (0.5 * dt);
         }
     }
     let q = Rotation3::from_axis_angle(&Vector3::z_axis(), angle);
