@@ -261,7 +261,11 @@ async fn progress_over(
 #[tokio::test]
 async fn a_real_job_resumes_from_its_checkpoint_after_sigterm_and_sigkill() {
     const RESUMED_PARTICLES: u64 = 400;
-    const RESUMED_END_TIME_FACTOR: f64 = 12.0;
+    // The job must still be running when the test has seen it pass two thirds after the
+    // first restart (progress is saved with each checkpoint, every 0.5 s): at 12 collision
+    // times the solver of session 9 finished the rest of the run in 1.1 s, before that. At 48
+    // the whole job takes ~10 s of computing.
+    const RESUMED_END_TIME_FACTOR: f64 = 48.0;
     let dir = scratch();
     let db = db_path(&dir);
     let args = [
