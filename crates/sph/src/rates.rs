@@ -82,7 +82,8 @@ pub struct ParticleRate {
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Rates {
     pub particle: Vec<ParticleRate>,
-    /// The pressure used: the EOS value, with tension reduced by (1 − D).
+    /// The pressure used: the EOS value, with tension reduced by (1 − D); filled only by
+    /// [`crate::Simulation::rates`] (for snapshots), as is the sound speed.
     pub pressure: Vec<f64>,
     pub sound_speed: Vec<f64>,
     /// The gravitational potential Φ (J/kg) of each particle; filled only by
@@ -472,8 +473,9 @@ pub fn evaluate(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail
 /// What an evaluation returns besides what a step integrates.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Detail {
-    /// Also every particle's velocity gradient and, with self-gravity, its potential
-    /// ([`Rates::velocity_gradient`], [`Rates::gravitational_potential`]): for outputs and
+    /// Also every particle's pressure, sound speed, velocity gradient and, with
+    /// self-gravity, its potential ([`Rates::pressure`], [`Rates::sound_speed`],
+    /// [`Rates::velocity_gradient`], [`Rates::gravitational_potential`]): for outputs and
     /// tests.
     Full,
     /// What a step needs, no more.
@@ -481,7 +483,17 @@ pub enum Detail {
 }
 
 fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail: Detail, isa: Isa) -> Rates {
-    let one = pass_one(p, ctx);
+    let mut one = pass_one(p, ctx);
+    // The EOS's P and c are in the partner records now; a step reads neither again, so they
+    // go before the pair pass (its peak is the run's) unless the caller wants them.
+    let (pressure, sound_speed) = match detail {
+        Detail::Full => (std::mem::take(&mut one.pressure), std::mem::take(&mut one.sound_speed)),
+        Detail::Step => {
+            one.pressure = Vec::new();
+            one.sound_speed = Vec::new();
+            (Vec::new(), Vec::new())
+        }
+    };
     let cfg = ctx.config;
     let kernel = cfg.kernel;
     let art = cfg.artificial_stress.map(|a| (a, kernel.shape(1.0 / kernel.h_over_dx())));
@@ -517,8 +529,8 @@ fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail:
     };
     Rates {
         particle,
-        pressure: one.pressure,
-        sound_speed: one.sound_speed,
+        pressure,
+        sound_speed,
         gravitational_potential,
         gravity_acceleration,
         velocity_gradient,
