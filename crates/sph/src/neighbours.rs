@@ -400,11 +400,6 @@ impl NeighbourList {
         (0..self.len()).map(|a| self.neighbours(a).count()).sum()
     }
 
-    /// Bytes the rows take (their encoding and where each starts).
-    pub fn bytes(&self) -> usize {
-        self.blocks.iter().map(|b| 2 * b.len()).sum::<usize>() + 12 * self.at.len()
-    }
-
     fn from_rows(rows: Vec<Vec<u32>>) -> Self {
         let mut data = Vec::new();
         let at = rows

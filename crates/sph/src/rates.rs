@@ -16,7 +16,8 @@
 //! All pair terms use ∇_a W_ab = ∇W(x_a − x_b, h_ab), exactly antisymmetric.
 //!
 //! With self-gravity on, a third pass adds each particle's gravitational acceleration
-//! ([`crate::gravity`]) to dv/dt, after the pair sum, and keeps the potential.
+//! ([`crate::gravity`]) to dv/dt, after the pair sum, and keeps it apart for the energy
+//! bookkeeping of the correction (the potential only where [`Detail::Full`] asks for it).
 
 use crate::artificial_stress;
 use crate::artificial_viscosity::{alpha_rate, coefficients};
@@ -486,13 +487,10 @@ fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail:
     let mut one = pass_one(p, ctx);
     // The EOS's P and c are in the partner records now; a step reads neither again, so they
     // go before the pair pass (its peak is the run's) unless the caller wants them.
+    let eos = (std::mem::take(&mut one.pressure), std::mem::take(&mut one.sound_speed));
     let (pressure, sound_speed) = match detail {
-        Detail::Full => (std::mem::take(&mut one.pressure), std::mem::take(&mut one.sound_speed)),
-        Detail::Step => {
-            one.pressure = Vec::new();
-            one.sound_speed = Vec::new();
-            (Vec::new(), Vec::new())
-        }
+        Detail::Full => eos,
+        Detail::Step => (Vec::new(), Vec::new()),
     };
     let cfg = ctx.config;
     let kernel = cfg.kernel;

@@ -286,8 +286,8 @@ impl Simulation {
         }
     }
 
-    /// One right-hand side of the current state, with every particle's velocity gradient
-    /// ([`Rates::velocity_gradient`]).
+    /// One right-hand side of the current state, with what [`Detail::Full`] adds to a step's
+    /// (pressure, sound speed, velocity gradient and, with self-gravity, potential).
     pub fn rates(&self) -> Result<Rates, SphError> {
         let list = self.candidates()?;
         Ok(self.rates_on(&self.particles, &list, Detail::Full))
