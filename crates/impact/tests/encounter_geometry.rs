@@ -505,3 +505,29 @@ fn geometry_of_a_parsed_record() {
         }
     }
 }
+
+/// The SPH axes map back onto the orbit: for an oblique record off every record axis, z goes
+/// to the orbital angular momentum's direction r × v (conserved along the orbit, so the
+/// contact's) and x and y into the orbital plane, for positions and velocities alike. The
+/// rotation's rows are orthonormal to rounding, so the tolerance is a few ulps.
+#[test]
+fn sph_axes_map_onto_the_orbital_plane_and_its_normal() {
+    let (r0, v0) = ([10.0, 0.3, 0.2], [-3.0, 0.05, 0.1]);
+    let g = geometry(r0, v0);
+    assert!(g.contact && g.frame.is_some(), "the record must reach contact for an SPH frame");
+    assert!(g.recorded.impact_angle_deg.unwrap() > 10.0, "oblique");
+    let normal = Vector3::from(r0).cross(&Vector3::from(v0)).normalize();
+    let (x_com, v_com) = (g.centre_of_mass.position, g.centre_of_mass.velocity);
+    let zero = Vector3::zeros();
+    for (k, axis) in [Vector3::x(), Vector3::y(), Vector3::z()].iter().enumerate() {
+        let (x, _) = g.to_record(axis, &zero);
+        let (_, v) = g.to_record(&zero, axis);
+        let (dx, dv) = (x - x_com, v - v_com);
+        if k == 2 {
+            close_v(&dx, &normal, 1e-14, "SPH z → the orbital normal (position)");
+            close_v(&dv, &normal, 1e-14, "SPH z → the orbital normal (velocity)");
+        } else {
+            assert!(dx.dot(&normal).abs() < 1e-14 && dv.dot(&normal).abs() < 1e-14, "axis {k} in the plane");
+        }
+    }
+}
