@@ -513,6 +513,9 @@ unsafe fn list_sums_avx2<const POTENTIAL: bool>(
     list_sums_with::<POTENTIAL>(kernel, lists, x, h, |b, t| unsafe { newton_sum_avx2::<POTENTIAL>(b, t) })
 }
 
+// The AVX2 Newton sum takes a block as one 256-bit register of f32.
+const _: () = assert!(LANES == 8);
+
 /// [`newton_sum`] written with AVX2 instructions, one block per register: the compiler keeps
 /// that loop scalar (its cost model prices the vector square root and division above eight
 /// scalar ones), at a quarter of the speed. Each instruction is the IEEE-754 operation of
