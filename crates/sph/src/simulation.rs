@@ -141,6 +141,11 @@ impl Simulation {
             None => particles.av_alpha.clear(),
         }
         validate(&particles, &materials, &config, &domain)?;
+        // Symmetric to the bit (rounding may have left the input's triangles a few ulp
+        // apart), as every step keeps it: the half-step stress holds six components.
+        for s in particles.stress.iter_mut() {
+            *s = (*s + s.transpose()) * 0.5;
+        }
         let mut sim = Self {
             particles,
             ranges: Vec::new(),
@@ -642,4 +647,7 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
         .zip(r1.particle.par_iter())
         .enumerate()
         .for_each(|(a, (alpha, y))| *alpha = half.av_alpha[a] + y.dav_alpha * f);
+    // Its only reader was the energy bookkeeping above: the rates the next step starts from
+    // do not carry it.
+    r1.gravity_acceleration = Vec::new();
 }

@@ -2,8 +2,9 @@
 //! arrays that hold one (the stress rate, the half-step stress): 48 bytes instead of 72.
 //!
 //! The deviatoric stress and its Hooke–Jaumann rate are symmetric (docs/physics.md,
-//! "Equations"), and the rate is computed as a sum of a matrix and its transpose, so its
-//! lower triangle is its upper one to the bit: keeping six components changes no value.
+//! "Equations"); the rate is computed so that its lower triangle is its upper one to the bit
+//! (`rheology::hooke_jaumann`), and the stress a run starts from is checked symmetric and made
+//! so exactly (`Simulation::new`), so keeping six components loses nothing.
 
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};

@@ -58,6 +58,17 @@ pub(crate) fn validate(
             p.flaws.len()
         )));
     }
+    // A stress computed as symmetric differs from its transpose by rounding only (~1e-16 of
+    // its size); anything beyond 1e-12 is an input that is not a stress.
+    if let Some(a) = (0..n).find(|&a| {
+        let s = &p.stress[a];
+        (s - s.transpose()).abs().max() > 1e-12 * s.abs().max()
+    }) {
+        return Err(SphError::InvalidSetup(format!(
+            "particle {}: the deviatoric stress must be symmetric, got {}",
+            p.id[a], p.stress[a]
+        )));
+    }
     if let Some(a) = (0..n).find(|&a| !(0.0..=1.0).contains(&p.damage_cbrt[a])) {
         return Err(SphError::InvalidSetup(format!(
             "particle {}: damage must lie in [0, 1], got D^(1/3) = {}",
