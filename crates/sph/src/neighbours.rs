@@ -333,6 +333,13 @@ pub struct NeighbourList {
     at: Vec<[u32; 3]>,
 }
 
+/// A position in (or the number of) a list's blocks, which `NeighbourList` keeps in 32
+/// bits: a block of 2³² entries (8 GiB) would need one cell to hold most of a run of
+/// billions of neighbours, and is refused rather than wrapped.
+fn block_offset(n: usize) -> u32 {
+    u32::try_from(n).expect("a neighbour-list block holds fewer than 2^32 entries")
+}
+
 /// The marker of a gap of 2¹⁶ − 1 or more: the next two values are the index's high and low
 /// halves.
 const ESCAPE: u16 = u16::MAX;
@@ -405,9 +412,9 @@ impl NeighbourList {
         let at = rows
             .iter()
             .map(|r| {
-                let start = data.len() as u32;
+                let start = block_offset(data.len());
                 encode_row(r, &mut data);
-                [0, start, data.len() as u32]
+                [0, start, block_offset(data.len())]
             })
             .collect();
         Self { blocks: vec![data], at }
@@ -562,7 +569,7 @@ impl CellGrid {
                             let before = scratch.len();
                             encode_row(row, scratch);
                             out.particles.push(a as u32);
-                            out.lengths.push((scratch.len() - before) as u32);
+                            out.lengths.push(block_offset(scratch.len() - before));
                         }
                     }
                     out.encoded = scratch.clone();
@@ -574,7 +581,7 @@ impl CellGrid {
         for (block, c) in chunks.iter().enumerate() {
             let mut start = 0;
             for (&a, &k) in c.particles.iter().zip(&c.lengths) {
-                at[a as usize] = [block as u32, start, start + k];
+                at[a as usize] = [block_offset(block), start, block_offset(start as usize + k as usize)];
                 start += k;
             }
         }

@@ -91,7 +91,8 @@ pub struct Rates {
     /// [`crate::Simulation::rates`] with self-gravity on (a step does not sum it: the energy
     /// diagnostics evaluate it themselves).
     pub gravitational_potential: Vec<f64>,
-    /// The part of dv/dt that self-gravity gives; empty when it is off.
+    /// The part of dv/dt that self-gravity gives; empty when it is off, and in the rates a
+    /// step keeps for the next (the correction, its only reader, has used it).
     pub gravity_acceleration: Vec<Vector3<f64>>,
     /// The velocity gradient (∇v)^{αβ} = ∂v^α/∂x^β of each particle, corrected where
     /// [`ParticleRate::corrected`] says; filled only by [`crate::Simulation::rates`] (the
