@@ -55,8 +55,6 @@ pub struct ParticleRate {
     pub ddensity: f64,
     /// du/dt.
     pub denergy: f64,
-    /// dh/dt (zero unless variable h is on).
-    pub dh: f64,
     /// dS/dt (symmetric).
     pub dstress: Symmetric,
     /// d(D^(1/3))/dt at the activated count (zero for particles with too few neighbours or
@@ -91,6 +89,9 @@ pub struct Rates {
     /// [`crate::Simulation::rates`] with self-gravity on (a step does not sum it: the energy
     /// diagnostics evaluate it themselves).
     pub gravitational_potential: Vec<f64>,
+    /// dh/dt = −h ρ̇/(3ρ) of each particle; empty unless variable h is on (h is then fixed,
+    /// and a step leaves it alone).
+    pub dh: Vec<f64>,
     /// The part of dv/dt that self-gravity gives; empty when it is off, and in the rates a
     /// step keeps for the next (the correction, its only reader, has used it).
     pub gravity_acceleration: Vec<Vector3<f64>>,
@@ -108,6 +109,7 @@ impl Rates {
         permute_field(&mut self.pressure, order, &mut done);
         permute_field(&mut self.sound_speed, order, &mut done);
         permute_field(&mut self.gravitational_potential, order, &mut done);
+        permute_field(&mut self.dh, order, &mut done);
         permute_field(&mut self.gravity_acceleration, order, &mut done);
         permute_field(&mut self.velocity_gradient, order, &mut done);
     }
@@ -426,7 +428,7 @@ impl PairPass<'_> {
     fn particle(&self, a: usize, sums: Sums) -> (ParticleRate, Matrix3<f64>) {
         let (p, cfg, one) = (self.p, self.cfg, self.one);
         let me = &self.one.partners[a];
-        let (ha, rho_a, ca) = (me.h, me.density, me.signal_speed);
+        let (ha, ca) = (me.h, me.signal_speed);
         let (grad_v, corrected) = equations::velocity_gradient::finish(&sums, cfg);
         let enough = sums.count as usize >= cfg.min_neighbours;
         let mu = one.local[a].shear_modulus;
@@ -440,7 +442,6 @@ impl PairPass<'_> {
             Some(switch) => alpha_rate(me.av_alpha, grad_v.trace(), ca, ha, &switch, cfg.av_alpha),
             None => 0.0,
         };
-        let dh = if cfg.variable_h { -p.h[a] * sums.ddensity / (3.0 * rho_a) } else { 0.0 };
         let va = Vector3::from(me.vel);
         let dpos = match cfg.xsph {
             Some(x) => va + Vector3::from(sums.xsph) * x.epsilon,
@@ -451,7 +452,6 @@ impl PairPass<'_> {
             dvel: Vector3::from(sums.acc),
             ddensity: sums.ddensity,
             denergy: sums.du_stress + sums.du_av,
-            dh,
             dstress,
             ddamage_cbrt,
             dav_alpha,
@@ -512,6 +512,13 @@ fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail:
         (None, Some(x)) => pass.rates(&Off, x, detail),
         (None, None) => pass.rates(&Off, &Off, detail),
     };
+    let dh = if cfg.variable_h {
+        (particle.par_iter().zip(&p.h).zip(&p.density))
+            .map(|((r, &h), &rho)| -h * r.ddensity / (3.0 * rho))
+            .collect()
+    } else {
+        Vec::new()
+    };
     let (gravitational_potential, gravity_acceleration) = match &cfg.self_gravity {
         Some(g) => {
             let src = Sources { pos: &p.pos, mass: &p.mass, h: &p.h };
@@ -531,6 +538,7 @@ fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail:
         pressure,
         sound_speed,
         gravitational_potential,
+        dh,
         gravity_acceleration,
         velocity_gradient,
     }

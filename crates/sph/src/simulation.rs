@@ -564,7 +564,9 @@ impl StepStart {
         };
         half(&mut self.density, &p.density, |r| r.ddensity);
         half(&mut self.energy, &p.energy, |r| r.denergy);
-        half(&mut self.h, &p.h, |r| r.dh);
+        // h moves only under variable h (`Rates::dh` is empty otherwise).
+        self.h.clear();
+        self.h.par_extend(p.h.par_iter().zip(r0.dh.par_iter()).map(|(&h, &dh)| h + dh * f));
         half(&mut self.damage_cbrt, &p.damage_cbrt, |r| r.ddamage_cbrt);
         half(&mut self.av_alpha, &p.av_alpha, |r| r.dav_alpha);
         self.vel.clear();
@@ -585,21 +587,20 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
         .zip(vel.par_iter_mut())
         .zip(density.par_iter_mut())
         .zip(energy.par_iter_mut())
-        .zip(h.par_iter_mut())
         .zip(stress.par_iter_mut())
         .zip(damage_cbrt.par_iter_mut().zip(active_flaws.par_iter_mut()))
         .zip(r0.particle.par_iter())
-        .for_each(|(((((((x, v), rho), u), h), s), (d, act)), r)| {
+        .for_each(|((((((x, v), rho), u), s), (d, act)), r)| {
             *x += r.dpos * dt + r.dvel * half_dt2;
             *v += r.dvel * dt;
             *rho += r.ddensity * dt;
             *u += r.denergy * dt;
-            *h += r.dh * dt;
             *s += r.dstress.to_matrix() * dt;
             *d += r.ddamage_cbrt * dt;
             *act = r.active_flaws;
         });
     av_alpha.par_iter_mut().zip(r0.particle.par_iter()).for_each(|(alpha, r)| *alpha += r.dav_alpha * dt);
+    h.par_iter_mut().zip(&r0.dh).for_each(|(h, dh)| *h += dh * dt);
 }
 
 /// The correction q ← qₙ + dt/2 (q̇₀ + q̇₁) of every first-order field, from the half-stepped
@@ -624,19 +625,17 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
     vel.par_iter_mut()
         .zip(density.par_iter_mut())
         .zip(energy.par_iter_mut())
-        .zip(h.par_iter_mut())
         .zip(stress.par_iter_mut())
         .zip(damage_cbrt.par_iter_mut().zip(active_flaws.par_iter_mut()))
         .zip(r1.particle.par_iter_mut())
         .enumerate()
-        .for_each(|(a, ((((((v, rho), u), h), s), (d, act)), y))| {
+        .for_each(|(a, (((((v, rho), u), s), (d, act)), y))| {
             let a_gravity = gravity.get(a).copied().unwrap_or_else(Vector3::zeros);
             let v1 = half.vel[a] + y.dvel * f;
             let e = *v - v1;
             *v = v1;
             *rho = half.density[a] + y.ddensity * f;
             *u = half.energy[a] + y.denergy * f;
-            *h = half.h[a] + y.dh * f;
             *s = (half.stress[a] + y.dstress * f).to_matrix();
             *d = half.damage_cbrt[a] + y.ddamage_cbrt * f;
             *act = y.active_flaws.max(*act);
@@ -647,6 +646,7 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
         .zip(r1.particle.par_iter())
         .enumerate()
         .for_each(|(a, (alpha, y))| *alpha = half.av_alpha[a] + y.dav_alpha * f);
+    h.par_iter_mut().zip(&half.h).zip(&r1.dh).for_each(|((h, &h_half), &dh)| *h = h_half + dh * f);
     // Its only reader was the energy bookkeeping above: the rates the next step starts from
     // do not carry it.
     r1.gravity_acceleration = Vec::new();
