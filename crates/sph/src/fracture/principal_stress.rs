@@ -43,14 +43,12 @@ pub fn principal_value_bound(s: &Matrix3<f64>) -> f64 {
 mod tests {
     use super::*;
 
-    /// Uniform numbers in [−0.5, 0.5) from a 64-bit linear congruential generator (Knuth's
-    /// MMIX constants): reproducible without a dependency.
+    /// Uniform numbers in [−0.5, 0.5), reproducible from `seed` (the generator the other tests
+    /// use).
     fn uniform(seed: u64) -> impl FnMut() -> f64 {
-        let mut state = seed;
-        move || {
-            state = state.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            (state >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        }
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        move || rng.gen_range(-0.5..0.5)
     }
 
     /// The bound is never below the largest principal value, and exceeds it by at most p
