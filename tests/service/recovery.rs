@@ -41,6 +41,9 @@ async fn after_a_sigkill_every_job_finishes_once_and_only_the_running_ones_ran_t
     let mut server = start();
     let c = client();
     // Four real SPH jobs of a few seconds each on one thread (the same pair at four times).
+    // At 2 collision times session 9's solver ran a job's SPH part in a fraction of a second
+    // (its set-up, at progress 0, is most of it), and under CI's load the test once never saw
+    // two jobs past progress 0 at the same time: at 32 the SPH part takes seconds.
     let records: Vec<_> = (0..4)
         .map(|i| {
             let mut r = tiny_collision();
@@ -48,7 +51,7 @@ async fn after_a_sigkill_every_job_finishes_once_and_only_the_running_ones_ran_t
             r
         })
         .collect();
-    let run = json!({"particles": 400, "model": "sph", "end_time_factor": 2.0});
+    let run = json!({"particles": 400, "model": "sph", "end_time_factor": 32.0});
     let (status, created) = post_batch(&c, &server, &json!({"encounters": records, "run": run})).await;
     assert_eq!(status, 202, "{created}");
     let ids = job_ids(&created);
