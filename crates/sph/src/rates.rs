@@ -34,8 +34,8 @@ use crate::equations::{
     LaneSums, Off, Pair, PairTerm, Partner, Partners, Sums,
 };
 use crate::fracture::{
-    damage_growth_rate, damaged_pressure, flaws_at_strain, largest_principal_value, principal_value_bound,
-    young_modulus, Fracture,
+    damage_cap, damage_growth_rate, damaged_pressure, flaws_at_strain, largest_principal_value,
+    principal_value_bound, young_modulus, Fracture,
 };
 use crate::gravity::{self, Sources};
 use crate::kernel::Kernel;
@@ -134,6 +134,31 @@ pub struct Context<'a> {
     pub ranges: &'a [Range<usize>],
     pub config: &'a RunConfig,
     pub domain: &'a Domain,
+    /// Where the evaluation is a step's, at its predicted state: the damage its stresses
+    /// carry is taken to the end of the step first ([`DamageStep`]). `None` evaluates the
+    /// state as it is (the first evaluation of a run, outputs, tests).
+    pub damage_step: Option<DamageStep<'a>>,
+}
+
+/// The end-of-step damage of a step's evaluation (docs/physics.md, "Fracture").
+///
+/// The growth rate d(D^(1/3))/dt = n_now c_g/R_s depends on the strain alone, and the strain
+/// σ_max/((1 − D)E) of the predicted state is known before the pair pass. The correction's
+/// D^(1/3)ₙ₊₁ = D^(1/3)ₙ + dt/2 (ḋₙ + ḋ*) is then known too, and pass one gives the stresses
+/// of the pair pass that damage instead of the predictor's D^(1/3)ₙ + dt ḋₙ. With a steep
+/// flaw distribution the rate rises many-fold within a step as the strain passes the flaws
+/// (n ∝ ε^m), and a predictor's damage at the rate of the step's start left the stress the
+/// forces saw a step behind the breaking: on the seed's impact at Δx = 0.6 m and 6 ms the
+/// damaged mass was 10 points low at the Courant step, and 4 points low with this
+/// (ARCHITECTURE.md, "Time step"). The correction integrates the same rate, so the forces see
+/// the damage the step ends with, except on a particle left with fewer than
+/// `RunConfig::min_neighbours` neighbours, whose growth the pair pass then zeroes.
+#[derive(Clone, Copy)]
+pub struct DamageStep<'a> {
+    /// D^(1/3)ₙ + dt/2 d(D^(1/3))/dtₙ of every particle: the correction's half-stepped start.
+    pub half: &'a [f64],
+    /// dt/2.
+    pub half_dt: f64,
 }
 
 /// Per-particle quantities of pass 1.
@@ -208,15 +233,16 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
         let fracture = FractureConstants::of(mat);
         let (pressure, sound_speed) = (&pressure, &sound_speed);
         let mut out = (std::mem::take(&mut local), std::mem::take(&mut partners));
+        let damage_step = ctx.damage_step;
         out.par_extend(r.into_par_iter().map(move |a| {
             let rho = p.density[a];
-            let dcbrt = p.damage_cbrt[a];
-            let damage = dcbrt * dcbrt * dcbrt;
+            let mut dcbrt = p.damage_cbrt[a];
+            let mut damage = dcbrt * dcbrt * dcbrt;
             let shear_modulus = rheology.shear_modulus(p.energy[a]);
-            let sigma =
-                p.stress[a] * (1.0 - damage) - Matrix3::identity() * damaged_pressure(pressure[a], damage);
-            let signal_speed =
-                (sound_speed[a].powi(2) + 4.0 * shear_modulus * (1.0 - damage) / (3.0 * rho)).sqrt();
+            let damaged_stress = |damage: f64| {
+                p.stress[a] * (1.0 - damage) - Matrix3::identity() * damaged_pressure(pressure[a], damage)
+            };
+            let mut sigma = damaged_stress(damage);
             let mut active = p.active_flaws[a];
             let mut damage_rate = 0.0;
             if let Some(fc) = fracture {
@@ -232,7 +258,18 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
                 };
                 active = active.max(now);
                 damage_rate = damage_growth_rate(now, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
+                if let Some(step) = damage_step {
+                    let cap = damage_cap(active, thresholds.len() as u32);
+                    let end = (step.half[a] + step.half_dt * damage_rate).clamp(0.0, cap);
+                    if end != dcbrt {
+                        dcbrt = end;
+                        damage = dcbrt * dcbrt * dcbrt;
+                        sigma = damaged_stress(damage);
+                    }
+                }
             }
+            let signal_speed =
+                (sound_speed[a].powi(2) + 4.0 * shear_modulus * (1.0 - damage) / (3.0 * rho)).sqrt();
             let (av_alpha, av_beta) = coefficients(&p.av_alpha, cfg, a);
             let (x, v) = (p.pos[a], p.vel[a]);
             let partner = Partner {
@@ -649,6 +686,7 @@ fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail:
 mod tests {
     use super::*;
     use crate::config::{ArtificialStress, Xsph};
+    use crate::fracture::FlawTable;
     use crate::neighbours::CellGrid;
     use crate::particles::ParticleInit;
     use crate::simulation::Simulation;
@@ -710,11 +748,68 @@ mod tests {
                 ranges: sim.material_ranges(),
                 config: sim.config(),
                 domain: sim.domain(),
+                damage_step: None,
             };
             let baseline = evaluate_on(p, &list, &ctx, Detail::Full, Isa::Baseline);
             assert!(baseline.particle.iter().any(|r| r.max_av_mu > 0.0), "no approaching pair");
             let detected = evaluate_on(p, &list, &ctx, Detail::Full, Isa::detect());
             assert_eq!(format!("{baseline:?}"), format!("{detected:?}"), "{:?}", Isa::detect());
         }
+    }
+
+    /// A step's evaluation gives the pair pass the damage the step ends with: its rates are
+    /// those of the same state carrying D^(1/3) = clamp(half + dt/2 ḋ*, cap), ḋ* the growth
+    /// rate at the predicted damage it was given, bit for bit (the same arithmetic on the same
+    /// damage), and its growth rate is the predicted state's.
+    #[test]
+    fn a_steps_evaluation_sees_the_end_of_step_damage() {
+        let mut sim = stirred_block(RunConfig::default());
+        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+        {
+            let p = sim.particles_mut();
+            let lists: Vec<Vec<f64>> =
+                (0..p.len()).map(|_| vec![1e-5, 2e-5, 5e-5, 1e-4, 2e-4, 4e-4]).collect();
+            p.flaws = FlawTable::from_lists(&lists);
+            for d in &mut p.damage_cbrt {
+                *d = rng.gen_range(0.0..0.6);
+            }
+        }
+        let p = sim.particles().clone();
+        let half: Vec<f64> = p.damage_cbrt.iter().map(|&d| d * rng.gen_range(0.5..1.0)).collect();
+        let half_dt = 2e-6;
+        let list = CellGrid::with_reach(&p.pos, &p.h, sim.domain(), 1.1).unwrap().neighbour_list();
+        let ctx = |damage_step| Context {
+            materials: sim.materials(),
+            ranges: sim.material_ranges(),
+            config: sim.config(),
+            domain: sim.domain(),
+            damage_step,
+        };
+        let predicted = evaluate(&p, &list, &ctx(None), Detail::Step);
+        let step = evaluate(&p, &list, &ctx(Some(DamageStep { half: &half, half_dt })), Detail::Step);
+        let mut at_end = p.clone();
+        let mut moved = 0;
+        for (a, (r, &half)) in step.particle.iter().zip(&half).enumerate() {
+            assert_eq!(r.ddamage_cbrt, predicted.particle[a].ddamage_cbrt, "the rate of the predicted state");
+            let cap = damage_cap(r.active_flaws, p.flaws.of(p.id[a]).len() as u32);
+            at_end.damage_cbrt[a] = (half + half_dt * r.ddamage_cbrt).clamp(0.0, cap);
+            at_end.active_flaws[a] = r.active_flaws;
+            moved += usize::from(at_end.damage_cbrt[a] != p.damage_cbrt[a]);
+        }
+        assert!(moved > p.len() / 2, "the damage moved on {moved} of {} particles", p.len());
+        assert!(step.particle.iter().filter(|r| r.ddamage_cbrt > 0.0).count() > p.len() / 10, "too few grow");
+        let end = evaluate(&at_end, &list, &ctx(None), Detail::Step);
+        for (a, (s, e)) in step.particle.iter().zip(&end.particle).enumerate() {
+            assert_eq!(
+                (s.dvel, s.ddensity, s.denergy, s.dstress, s.signal_speed),
+                (e.dvel, e.ddensity, e.denergy, e.dstress, e.signal_speed),
+                "particle {a}"
+            );
+        }
+        assert_ne!(
+            format!("{:?}", predicted.particle.iter().map(|r| r.dvel).collect::<Vec<_>>()),
+            format!("{:?}", step.particle.iter().map(|r| r.dvel).collect::<Vec<_>>()),
+            "the end-of-step damage changes the forces"
+        );
     }
 }

@@ -9,7 +9,7 @@ use crate::gravity::{self, Sources};
 use crate::material::Material;
 use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
-use crate::rates::{evaluate, Context, Detail, ParticleRate, Rates};
+use crate::rates::{evaluate, Context, DamageStep, Detail, ParticleRate, Rates};
 use crate::rheology::YieldState;
 use crate::symmetric::Symmetric;
 use crate::time_step;
@@ -326,15 +326,22 @@ impl Simulation {
     /// (pressure, sound speed, velocity gradient and, with self-gravity, potential).
     pub fn rates(&self) -> Result<Rates, SphError> {
         let list = self.candidates()?;
-        Ok(self.rates_on(&self.particles, &list, Detail::Full))
+        Ok(self.rates_on(&self.particles, &list, Detail::Full, None))
     }
 
-    fn rates_on(&self, p: &Particles, candidates: &NeighbourList, detail: Detail) -> Rates {
+    fn rates_on(
+        &self,
+        p: &Particles,
+        candidates: &NeighbourList,
+        detail: Detail,
+        damage_step: Option<DamageStep>,
+    ) -> Rates {
         let ctx = Context {
             materials: &self.materials,
             ranges: &self.ranges,
             config: &self.config,
             domain: &self.domain,
+            damage_step,
         };
         let mut rates = evaluate(p, candidates, &ctx, detail);
         if !self.held_bodies.is_empty() {
@@ -409,12 +416,15 @@ impl Simulation {
         Ok(())
     }
 
-    /// The right-hand side of the current particles, on the Verlet list kept or rebuilt.
-    fn evaluate_now(&mut self) -> Result<Rates, SphError> {
+    /// The right-hand side of the current particles, on the Verlet list kept or rebuilt; at
+    /// a step's predicted state (`half_dt` = dt/2 of the step) with the step's end-of-step
+    /// damage ([`DamageStep`]).
+    fn evaluate_now(&mut self, half_dt: Option<f64>) -> Result<Rates, SphError> {
         self.refresh_list()?;
-        let list = &self.list.as_ref().expect("refresh_list keeps a list").list;
         self.evaluations += 1;
-        Ok(self.rates_on(&self.particles, list, Detail::Step))
+        let list = &self.list.as_ref().expect("refresh_list keeps a list").list;
+        let damage_step = half_dt.map(|half_dt| DamageStep { half: &self.start.damage_cbrt, half_dt });
+        Ok(self.rates_on(&self.particles, list, Detail::Step, damage_step))
     }
 
     /// Sorts particles by material, and by cell inside each material range.
@@ -450,7 +460,7 @@ impl Simulation {
     pub fn step(&mut self, dt_max: f64) -> Result<StepInfo, SphError> {
         let r0 = match self.rates.take() {
             Some(r) => r,
-            None => self.evaluate_now()?,
+            None => self.evaluate_now(None)?,
         };
         let mut info = self.time_step(&r0)?;
         if dt_max < info.dt {
@@ -466,7 +476,7 @@ impl Simulation {
         predict(&mut self.particles, &r0, dt);
         drop(r0);
         self.finish_stage(self.time + dt)?;
-        let mut r1 = self.evaluate_now()?;
+        let mut r1 = self.evaluate_now(Some(0.5 * dt))?;
         correct(&mut self.particles, &self.start, &mut r1, dt);
         self.time += dt;
         self.steps += 1;
