@@ -333,6 +333,19 @@ enum Isa {
 }
 
 impl Isa {
+    /// Every instruction set this machine runs, the widest first (the test of identical bits
+    /// compares them all, not only the one [`Isa::detect`] picks).
+    #[cfg(test)]
+    fn available() -> Vec<Self> {
+        let mut all = Vec::new();
+        #[cfg(target_arch = "x86_64")]
+        if std::is_x86_feature_detected!("avx2") {
+            all.push(Isa::Avx2);
+        }
+        all.push(Isa::Baseline);
+        all
+    }
+
     fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
         if std::is_x86_feature_detected!("avx2") {
@@ -738,6 +751,7 @@ mod tests {
                 xsph: Some(Xsph::default()),
                 ..RunConfig::default()
             },
+            RunConfig { momentum: MomentumForm::Corrected, ..RunConfig::default() },
         ];
         for config in configs {
             let sim = stirred_block(config);
@@ -752,8 +766,10 @@ mod tests {
             };
             let baseline = evaluate_on(p, &list, &ctx, Detail::Full, Isa::Baseline);
             assert!(baseline.particle.iter().any(|r| r.max_av_mu > 0.0), "no approaching pair");
-            let detected = evaluate_on(p, &list, &ctx, Detail::Full, Isa::detect());
-            assert_eq!(format!("{baseline:?}"), format!("{detected:?}"), "{:?}", Isa::detect());
+            for isa in Isa::available() {
+                let other = evaluate_on(p, &list, &ctx, Detail::Full, isa);
+                assert_eq!(format!("{baseline:?}"), format!("{other:?}"), "{isa:?}");
+            }
         }
     }
 

@@ -180,12 +180,13 @@ fn collide(lattice: Lattice, artificial_stress: Option<ArtificialStress>, couran
 /// to match, 8 layers along z) five and six groups, the rings not yet receding at 16 ms. So
 /// neither the kernel ratio (at h = 1.2 Δx the nearest neighbours sit beyond the cubic
 /// spline's inflection point) nor particle ordering explains it, nor the velocity-gradient
-/// correction (off, as Gray et al. have none: four groups each). At half the speed, 0.0295 c0
-/// each (0.059 c0 the relative speed, one reading of Gray et al.), the rings at Δx = 1 mm with
-/// the artificial stress never come apart (largest group 100 % of each ring at every sample)
-/// and rebound at 0.083 of their approach speed: the paper's outcome. The run without the
-/// artificial stress at that speed, and the paper's convention, are still to be checked
-/// (docs/physics.md, "Validation").
+/// correction (off, as Gray et al. have none: four groups each). The speed is each ring's:
+/// PySPH's reproduction of this benchmark (`examples/solid_mech/rings.py`) gives each ring
+/// ±0.059 c0 with c0 = √(K/ρ0), as here. At half of it, 0.0295 c0 each, the rings at
+/// Δx = 1 mm with the artificial stress never come apart (largest group 100 % of each ring at
+/// every sample) and rebound at 0.083 of their approach speed, the paper's outcome: at
+/// Gray et al.'s resolution this solver's rings hold together at half the paper's speed but
+/// not at it (docs/physics.md, "Validation").
 #[test]
 fn rubber_rings_bounce_with_artificial_stress_and_break_without() {
     let dx = Lattice { dx: 0.002, h_over_dx: 1.2 };
