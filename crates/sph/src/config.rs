@@ -222,13 +222,12 @@ pub struct RunConfig {
     pub energy_floor: f64,
     pub stress_floor: f64,
     /// The largest change of D^(1/3) in one step, on the larger of the last step's predictor
-    /// and corrector rates; 0.1 (1 or more never binds: D^(1/3) ≤ 1). Crack growth at the
+    /// and corrector rates; 0.05 (1 or more never binds: D^(1/3) ≤ 1). Crack growth at the
     /// current strain runs n_now c_g/R_s, which with a steep flaw distribution (Maindl et al.'s
     /// basalt, m = 16, ~8 flaws within a factor 2 in strain) takes a particle from intact to
-    /// broken in about two Courant steps: the seed impact's damaged mass at 6 ms is 9 percentage
-    /// points short of the converged value at the Courant step alone, 0.5 at 0.1 and 0.2 at
-    /// 0.05, with the end-of-step damage in the forces ([`crate::rates::DamageStep`];
-    /// ARCHITECTURE.md, "Time step").
+    /// broken in about two Courant steps. On the seed's impact at its resolution (Δx = 0.3 m)
+    /// the target mass with D > 0.5 at 6 ms is 40.0 % at 0.05 and 40.1 % at 0.025, but 36.9 %
+    /// at 0.1; at 84 ms 49.4 % at 0.05 and 47.4 % at 0.1 (ARCHITECTURE.md, "Time step").
     pub max_damage_change: Option<f64>,
     /// A step below this fraction of the first step's Courant dt ends the run; 1e-6.
     pub dt_collapse_fraction: f64,
@@ -271,7 +270,7 @@ impl Default for RunConfig {
             density_floor: 0.01,
             energy_floor: 1e-3,
             stress_floor: 1.0,
-            max_damage_change: Some(0.1),
+            max_damage_change: Some(0.05),
             dt_collapse_fraction: 1e-6,
             max_dt: None,
             neighbour_skin: 0.2,

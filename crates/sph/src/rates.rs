@@ -148,9 +148,9 @@ pub struct Context<'a> {
 /// of the pair pass that damage instead of the predictor's D^(1/3)ₙ + dt ḋₙ. With a steep
 /// flaw distribution the rate rises many-fold within a step as the strain passes the flaws
 /// (n ∝ ε^m), and a predictor's damage at the rate of the step's start left the stress the
-/// forces saw a step behind the breaking: on the seed's impact at Δx = 0.6 m and 6 ms the
-/// damaged mass was 10 points low at the Courant step, and 4 points low with this
-/// (ARCHITECTURE.md, "Time step"). The correction integrates the same rate, so the forces see
+/// forces saw a step behind the breaking: on the seed's impact at Δx = 0.6 m and 6 ms, at the
+/// damage cap 0.1, the damaged mass was 1.6 points below its converged value, and is 0.5 with
+/// this (ARCHITECTURE.md, "Time step"). The correction integrates the same rate, so the forces see
 /// the damage the step ends with, except on a particle left with fewer than
 /// `RunConfig::min_neighbours` neighbours, whose growth the pair pass then zeroes.
 #[derive(Clone, Copy)]

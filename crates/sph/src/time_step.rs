@@ -15,7 +15,7 @@
 //!   radial return are resolved. Per component with a floor of 1e-3 Y (as before) it bounded
 //!   the relative change of components that are a thousandth of what can act, and set half
 //!   the steps of an impact without changing its answer (ARCHITECTURE.md, "Time step");
-//! - the cap on the change of D^(1/3) in one step, `RunConfig::max_damage_change` (0.1), on
+//! - the cap on the change of D^(1/3) in one step, `RunConfig::max_damage_change` (0.05), on
 //!   the larger of the last step's predictor and corrector rates: the growth
 //!   d(D^(1/3))/dt = n_now c_g/R_s follows the flaws active at the current strain, and with a
 //!   steep flaw distribution it breaks a particle within a few Courant steps, a time the step
