@@ -36,10 +36,13 @@
 //! used here) T = 0.2700 s, +6.3 % (+5.3 % against the Timoshenko period); with the symmetric
 //! form 0.2840 s, +11.8 %; without the velocity-gradient correction +17 % (from the first
 //! quarter period); without the artificial stress the tip had not reversed by 0.3 T (> +20 %);
-//! at Δx = 4 mm (five particles through the thickness) not by 0.4 T. The error falls fast with
-//! resolution and with each consistency correction, but at ten particles through the
-//! thickness it is above the 5 % asked: this test fails as it stands and is ignored until a
-//! run at Δx = 1 mm (about 40 min on 2 cores) shows where it converges. Run it with
+//! at Δx = 4 mm (five particles through the thickness) not by 0.4 T. The error falls fast from
+//! 4 mm to 2 mm and with each consistency correction, but at ten particles through the
+//! thickness it is above the 5 % asked: this test fails as it stands, and is ignored. At
+//! Δx = 1 mm it does not get closer: the tip velocity's first zero came at 0.0711 s against
+//! 0.0669 s at 2 mm (quarter-period estimates +11.9 % and +5.3 %; about 1.5 h on one core to
+//! get there), so the plate bends more slowly at the finer spacing and the cause is not
+//! resolution (docs/physics.md, "Validation"). Run it with
 //! `cargo test --release -p sph --test oscillating_plate -- --ignored --nocapture`.
 
 mod common;
