@@ -30,7 +30,11 @@ pub struct JobRef {
 #[derive(Debug, Serialize, ToSchema)]
 pub struct BatchCreated {
     pub batch_id: Uuid,
+    /// One per job, in creation order; a record that duplicates an earlier one has no job.
     pub jobs: Vec<JobRef>,
+    /// The job that answers each record, in the order the records were sent (a duplicate
+    /// names its first's job).
+    pub record_jobs: Vec<Uuid>,
     pub warnings: Vec<String>,
 }
 

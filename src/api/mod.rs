@@ -5,6 +5,7 @@ mod auth;
 pub mod dto;
 pub mod error;
 mod extract;
+pub mod listing;
 pub mod openapi;
 mod routes;
 pub mod statistics;
@@ -43,6 +44,7 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs", get(routes::list_jobs))
         .route("/v1/jobs/{id}", get(routes::get_job).delete(routes::cancel_job))
         .route("/v1/jobs/{id}/result", get(routes::get_result))
+        .route("/v1/results", get(listing::list_results))
         .route("/v1/evaluate", post(routes::evaluate))
         .route("/v1/statistics", get(routes::statistics))
         .route("/v1/openapi.json", get(routes::openapi))

@@ -1,7 +1,7 @@
 //! The OpenAPI document, generated from the handlers' `#[utoipa::path]` attributes and the
 //! DTOs' `ToSchema` derives, so it cannot drift from the code's types.
 
-use super::routes;
+use super::{listing, routes};
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 
@@ -33,6 +33,7 @@ impl Modify for BearerScheme {
         routes::get_job,
         routes::cancel_job,
         routes::get_result,
+        listing::list_results,
         routes::evaluate,
         routes::statistics,
         routes::openapi,

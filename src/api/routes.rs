@@ -38,22 +38,34 @@ fn json_text(status: StatusCode, text: String) -> Response {
     (status, [(header::CONTENT_TYPE, "application/json")], text).into_response()
 }
 
-/// The jobs a validated batch becomes, and its warnings; or the records that cannot be
-/// answered (ids that clash, or records the runner cannot answer under these settings).
+/// What a validated batch becomes: its jobs, the job that answers each record in record order
+/// (a duplicate shares its first's), and its warnings.
+struct Plan {
+    jobs: Vec<NewJob>,
+    record_jobs: Vec<Uuid>,
+    warnings: Vec<String>,
+}
+
+/// Plans the jobs of a validated batch; or the records that cannot be answered (ids that
+/// clash, or records the runner cannot answer under these settings).
 fn plan_jobs(
     validated: Vec<ValidatedRecord>,
     run: &RunSettings,
     runner: &dyn crate::worker::runner::JobRunner,
-) -> Result<(Vec<NewJob>, Vec<String>), Vec<RecordError>> {
+) -> Result<Plan, Vec<RecordError>> {
     let mut warnings = Vec::new();
     let mut errors = Vec::new();
     let mut unique: Vec<(usize, ValidatedRecord)> = Vec::new();
+    // For each record, the index of the record whose job answers it (itself unless a duplicate).
+    let mut answered_by = Vec::with_capacity(validated.len());
     for (index, mut v) in validated.into_iter().enumerate() {
         warnings.append(&mut v.warnings);
         if let Some(first) = v.duplicate_of {
             warnings.push(format!("encounters[{index}] duplicates encounters[{first}]: it runs once"));
+            answered_by.push(first);
             continue;
         }
+        answered_by.push(index);
         unique.push((index, v));
     }
     // Records' own ids first, so a derived id never takes a name a record asked for.
@@ -74,6 +86,7 @@ fn plan_jobs(
     }
     let mut used: HashSet<String> = taken.into_keys().collect();
     let mut jobs = Vec::with_capacity(unique.len());
+    let mut job_of: HashMap<usize, Uuid> = HashMap::with_capacity(unique.len());
     for (index, v) in unique {
         let encounter_id = match &v.id {
             Some(id) => id.clone(),
@@ -98,12 +111,15 @@ fn plan_jobs(
                 continue;
             }
         };
-        jobs.push(NewJob { id: Uuid::now_v7(), encounter_id, record: v.record, status, result });
+        let id = Uuid::now_v7();
+        job_of.insert(index, id);
+        jobs.push(NewJob { id, encounter_id, record: v.record, status, result });
     }
     if !errors.is_empty() {
         return Err(errors);
     }
-    Ok((jobs, warnings))
+    let record_jobs = answered_by.iter().map(|i| job_of[i]).collect();
+    Ok(Plan { jobs, record_jobs, warnings })
 }
 
 fn check_run(
@@ -140,7 +156,8 @@ async fn batch_answer(
             status: JobStatus::parse(&status).expect("the schema's CHECK admits only known statuses"),
         })
         .collect();
-    Ok(BatchCreated { batch_id, jobs, warnings })
+    let record_jobs = batches::record_jobs(&state.pool, batch_id).await?;
+    Ok(BatchCreated { batch_id, jobs, record_jobs, warnings })
 }
 
 /// Submits a batch of encounter records.
@@ -196,7 +213,7 @@ pub async fn create_batch(
     })
     .await
     .map_err(|e| ApiError::Internal(anyhow::anyhow!("validating the batch panicked: {e}")))?;
-    let (new_jobs, warnings) = planned.map_err(ApiError::InvalidRecords)?;
+    let Plan { jobs: new_jobs, record_jobs, warnings } = planned.map_err(ApiError::InvalidRecords)?;
     let batch = NewBatch {
         id: Uuid::now_v7(),
         name: req.name,
@@ -206,7 +223,7 @@ pub async fn create_batch(
         body_sha256: body_digest(&bytes),
         warnings: warnings.clone(),
     };
-    match batches::submit(&state.pool, &batch, &new_jobs, limits.max_queue).await? {
+    match batches::submit(&state.pool, &batch, &new_jobs, &record_jobs, limits.max_queue).await? {
         Submission::Created => {
             let queued = new_jobs.iter().filter(|j| j.status == JobStatus::Queued).count();
             for j in &new_jobs {
@@ -221,6 +238,7 @@ pub async fn create_batch(
                     .into_iter()
                     .map(|j| JobRef { job_id: j.id, encounter_id: j.encounter_id, status: j.status })
                     .collect(),
+                record_jobs,
                 warnings,
             };
             Ok((StatusCode::ACCEPTED, Json(answer)).into_response())

@@ -54,11 +54,13 @@ pub struct BatchRow {
 }
 
 /// Stores the batch and its jobs (and the results of those answered at submission) in one
-/// write transaction, or nothing.
+/// write transaction, or nothing. `record_jobs` names the job that answers each record, in
+/// record order.
 pub async fn submit(
     pool: &SqlitePool,
     batch: &NewBatch,
     jobs: &[NewJob],
+    record_jobs: &[Uuid],
     max_queue: usize,
 ) -> sqlx::Result<Submission> {
     let mut tx = begin_write(pool).await?;
@@ -128,8 +130,26 @@ pub async fn submit(
                 .await?;
         }
     }
+    for (index, job) in record_jobs.iter().enumerate() {
+        sqlx::query("INSERT INTO batch_records (batch_id, idx, job_id) VALUES (?, ?, ?)")
+            .bind(batch.id.to_string())
+            .bind(index as i64)
+            .bind(job.to_string())
+            .execute(&mut *tx)
+            .await?;
+    }
     tx.commit().await?;
     Ok(Submission::Created)
+}
+
+/// The job that answers each record of a batch, in record order.
+pub async fn record_jobs(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Vec<Uuid>> {
+    let rows: Vec<String> =
+        sqlx::query_scalar("SELECT job_id FROM batch_records WHERE batch_id = ? ORDER BY idx")
+            .bind(id.to_string())
+            .fetch_all(pool)
+            .await?;
+    Ok(rows.iter().map(|j| Uuid::parse_str(j).expect("stored job ids are UUIDs")).collect())
 }
 
 pub async fn get(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Option<BatchRow>> {

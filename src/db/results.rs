@@ -55,3 +55,55 @@ pub async fn summaries(pool: &SqlitePool, scope: &Scope) -> sqlx::Result<(Vec<St
     }
     Ok((summaries, no_contact))
 }
+
+/// One record's answer, for `GET /v1/results`: the batch's record at `idx`, the job that
+/// answers it and that job's result (None until done).
+#[derive(Clone, Debug, sqlx::FromRow)]
+pub struct RecordAnswer {
+    pub batch_seq: i64,
+    pub batch_id: String,
+    pub idx: i64,
+    pub job_id: String,
+    pub encounter_id: String,
+    pub status: String,
+    pub error: Option<String>,
+    pub result: Option<String>,
+}
+
+/// Which records `GET /v1/results` lists: one batch's, a campaign's, or all.
+#[derive(Clone, Debug, Default)]
+pub struct Listing {
+    pub batch: Option<Uuid>,
+    pub campaign: Option<String>,
+}
+
+/// Up to `limit` answers in scope after `after` (a batch's sequence number and a record
+/// index), in batch order and then record order.
+pub async fn answers(
+    pool: &SqlitePool,
+    scope: &Listing,
+    after: Option<(i64, i64)>,
+    limit: u32,
+) -> sqlx::Result<Vec<RecordAnswer>> {
+    let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+        "SELECT b.seq AS batch_seq, b.id AS batch_id, br.idx, j.id AS job_id, j.encounter_id, j.status,
+                j.error, r.result
+         FROM batch_records br
+         JOIN batches b ON b.id = br.batch_id
+         JOIN jobs j ON j.id = br.job_id
+         LEFT JOIN results r ON r.job_id = j.id
+         WHERE 1 = 1",
+    );
+    if let Some(batch) = scope.batch {
+        q.push(" AND b.id = ").push_bind(batch.to_string());
+    }
+    if let Some(campaign) = &scope.campaign {
+        q.push(" AND b.campaign = ").push_bind(campaign.clone());
+    }
+    if let Some((seq, idx)) = after {
+        q.push(" AND (b.seq > ").push_bind(seq);
+        q.push(" OR (b.seq = ").push_bind(seq).push(" AND br.idx > ").push_bind(idx).push("))");
+    }
+    q.push(" ORDER BY b.seq, br.idx LIMIT ").push_bind(i64::from(limit));
+    q.build_query_as().fetch_all(pool).await
+}

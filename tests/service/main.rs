@@ -8,6 +8,7 @@ mod auth;
 mod cancel;
 mod encounter;
 mod invalid_input;
+mod listing;
 mod load;
 mod poison;
 mod queue;

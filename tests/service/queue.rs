@@ -27,7 +27,8 @@ async fn batch_of(pool: &sqlx::SqlitePool, n: usize) -> Vec<String> {
             result: None,
         })
         .collect();
-    assert_eq!(batches::submit(pool, &batch, &new, 1000).await.unwrap(), Submission::Created);
+    let records: Vec<Uuid> = new.iter().map(|j| j.id).collect();
+    assert_eq!(batches::submit(pool, &batch, &new, &records, 1000).await.unwrap(), Submission::Created);
     new.iter().map(|j| j.id.to_string()).collect()
 }
 

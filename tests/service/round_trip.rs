@@ -177,6 +177,7 @@ async fn every_route_is_in_the_openapi_document_and_health_and_metrics_answer() 
         ("get", "/v1/jobs/{id}"),
         ("delete", "/v1/jobs/{id}"),
         ("get", "/v1/jobs/{id}/result"),
+        ("get", "/v1/results"),
         ("post", "/v1/evaluate"),
         ("get", "/v1/statistics"),
         ("get", "/v1/openapi.json"),
