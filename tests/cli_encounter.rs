@@ -97,3 +97,25 @@ fn sph_run_writes_its_outputs() {
             + result["debris"]["m_SI"].as_f64().unwrap();
     assert!((m_out / (3.4e19 + 9.5e18) - 1.0).abs() < 1e-14, "{m_out}");
 }
+
+#[test]
+fn records_on_standard_input_are_answered_as_from_a_file() {
+    use std::io::Write as _;
+    let dir = scratch("stdin");
+    let file = dir.path().join("records.jsonl");
+    let lines = format!("{}\n{}\n", one_line(COLLISION), one_line(FLYBY));
+    std::fs::write(&file, &lines).unwrap();
+    let from_file = collide(&["encounter", file.to_str().unwrap(), "--model", "scaling-law"]);
+    assert!(from_file.status.success(), "{}", String::from_utf8_lossy(&from_file.stderr));
+    let mut child = Command::new(env!("CARGO_BIN_EXE_collide"))
+        .args(["encounter", "-", "--model", "scaling-law", "--threads", "2"])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(lines.as_bytes()).unwrap();
+    let from_stdin = child.wait_with_output().unwrap();
+    assert!(from_stdin.status.success());
+    assert_eq!(from_stdin.stdout, from_file.stdout, "the same answers, line for line");
+    assert_eq!(String::from_utf8_lossy(&from_stdin.stdout).lines().count(), 2);
+}

@@ -53,9 +53,19 @@ fn resumed_run_equals_the_uninterrupted_one() {
     let file = dir.join("scenario.toml");
     std::fs::write(&file, SCENARIO).unwrap();
     let (whole, part) = (dir.join("whole"), dir.join("part"));
-    let summary = ok(collide(&["run", s(&file), "--out", s(&whole)]));
+    // Without --json it prints where the summary is and its headline figures.
+    let short = ok(collide(&["run", s(&file), "--out", s(&whole)]));
+    assert_eq!(short["summary"], s(&whole.join("summary.json")));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["status"], "done");
     assert_eq!(summary["outputs"].as_array().unwrap().len(), 2);
+    for key in ["status", "steps", "time", "wall_seconds"] {
+        assert_eq!(short[key], summary[key], "{key}");
+    }
+    assert_eq!(short["outputs"], 2);
+    assert_eq!(short["outcome_class"], summary["outcome"]["measured"]["damage_aware"]["class"]);
+    assert!(short.to_string().len() < 1000, "the short form is short: {short}");
     for f in [
         "snapshot_000.vtu",
         "snapshot_001.vtu",
@@ -66,9 +76,9 @@ fn resumed_run_equals_the_uninterrupted_one() {
     ] {
         assert!(whole.join(f).is_file(), "{f} is written");
     }
-    let stopped = ok(collide(&["run", s(&file), "--out", s(&part), "--end-time", "1e-5"]));
+    let stopped = ok(collide(&["run", s(&file), "--out", s(&part), "--end-time", "1e-5", "--json"]));
     assert_eq!(stopped["outputs"].as_array().unwrap().len(), 1);
-    let resumed = ok(collide(&["run", "--resume", s(&part)]));
+    let resumed = ok(collide(&["run", "--resume", s(&part), "--json"]));
     assert_eq!(resumed["status"], "done");
     assert_eq!(resumed["steps"], summary["steps"]);
     // Fragments, aggregates, water and outcome of the final state; the resumed run carries

@@ -1,5 +1,5 @@
-//! `collide encounter FILE.json`: N-body encounter records (one record, a JSON array, JSON
-//! lines or `{"records": [...]}`) answered offline, one JSON line per record on stdout —
+//! `collide encounter FILE.json` (or `-` for standard input): N-body encounter records (one
+//! record, a JSON array, JSON lines or `{"records": [...]}`) answered offline, one JSON line per record on stdout —
 //! the result the HTTP service stores ([`impact::coupling::EncounterResult`]).
 //!
 //! With `--out DIR`, each SPH run also writes what `collide run` writes (snapshots, damage
@@ -32,7 +32,8 @@ pub enum ModelArg {
 
 #[derive(Args, Debug)]
 pub struct EncounterArgs {
-    /// The records (JSON: one record, an array, JSON lines or {"records": [...]}).
+    /// The records (JSON: one record, an array, JSON lines or {"records": [...]}); `-` reads
+    /// them from standard input.
     file: PathBuf,
     /// Total SPH particles per run (default 20,000).
     #[arg(long)]
@@ -78,8 +79,14 @@ pub fn run(args: &EncounterArgs) -> anyhow::Result<()> {
         options.end_time_factor = f;
     }
     options.validate()?;
-    let text = std::fs::read_to_string(&args.file).with_context(|| format!("{}", args.file.display()))?;
-    let batch = parse_batch(&text).with_context(|| format!("{}", args.file.display()))?;
+    let text = if args.file.as_os_str() == "-" {
+        std::io::read_to_string(std::io::stdin()).context("reading the records from standard input")?
+    } else {
+        std::fs::read_to_string(&args.file).with_context(|| format!("{}", args.file.display()))?
+    };
+    let source =
+        if args.file.as_os_str() == "-" { "standard input".into() } else { args.file.display().to_string() };
+    let batch = parse_batch(&text).with_context(|| source.clone())?;
     crate::cli::with_threads(args.threads, || {
         let mut failed = 0;
         for (index, record) in batch.records.iter().enumerate() {

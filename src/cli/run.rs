@@ -40,6 +40,24 @@ pub struct RunArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Print the whole summary (as written to `summary.json`) instead of its short form.
+    #[arg(long)]
+    json: bool,
+}
+
+/// What `collide run` prints without `--json`: where the summary is, and the run's headline
+/// figures (the summary itself runs to tens of kilobytes).
+fn short_form(summary: &serde_json::Value, path: &Path) -> serde_json::Value {
+    let mut short = serde_json::json!({ "summary": path.display().to_string() });
+    for key in ["status", "error", "time", "end_time", "steps", "wall_seconds"] {
+        short[key] = summary[key].clone();
+    }
+    short["outputs"] = summary["outputs"].as_array().map_or(0, |o| o.len()).into();
+    if let Some(measured) = summary.pointer("/outcome/measured/damage_aware") {
+        short["outcome_class"] = measured["class"].clone();
+        short["largest_fraction"] = measured["largest_fraction"].clone();
+    }
+    short
 }
 
 /// One output time's record in the summary.
@@ -168,14 +186,12 @@ pub fn run(args: &RunArgs) -> anyhow::Result<serde_json::Value> {
     if let Some(t) = args.end_time {
         anyhow::ensure!(t.is_finite() && t > 0.0, "--end-time must be positive and finite (got {t})");
     }
-    crate::cli::with_threads(args.threads, || match &args.resume {
+    let dir = args.resume.as_deref().or(args.out.as_deref()).expect("clap requires --out or --resume");
+    let summary = crate::cli::with_threads(args.threads, || match &args.resume {
         Some(dir) => resume(dir, args.end_time),
-        None => fresh(
-            args.scenario.as_deref().expect("clap requires a scenario"),
-            args.out.as_deref().expect("clap requires --out"),
-            args.end_time,
-        ),
-    })
+        None => fresh(args.scenario.as_deref().expect("clap requires a scenario"), dir, args.end_time),
+    })?;
+    Ok(if args.json { summary } else { short_form(&summary, &dir.join(SUMMARY)) })
 }
 
 /// A finished run: the summary as written to `summary.json`, and the final state.
