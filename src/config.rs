@@ -24,6 +24,9 @@ pub struct Settings {
     pub limits: Limits,
     pub queue: QueueSettings,
     pub checkpoints: CheckpointSettings,
+    /// The outputs of jobs that keep them (`run.keep_outputs`): one folder per job, named by
+    /// its id, served by `GET /v1/jobs/{id}/files`.
+    pub outputs_dir: PathBuf,
 }
 
 /// Where and how often running SPH jobs save their state, so that a job put back in the queue
@@ -91,6 +94,13 @@ pub fn default_checkpoint_dir(db: &Path) -> PathBuf {
     db.with_file_name(name)
 }
 
+/// The outputs folder beside the database: `collide.db` keeps its in `collide.db.outputs`.
+pub fn default_outputs_dir(db: &Path) -> PathBuf {
+    let mut name = db.file_name().map(|n| n.to_os_string()).unwrap_or_else(|| "collide.db".into());
+    name.push(".outputs");
+    db.with_file_name(name)
+}
+
 /// The settings as given (flags and environment, or a file), each optional.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
@@ -109,6 +119,7 @@ pub struct Partial {
     pub max_attempts: Option<u32>,
     pub checkpoint_dir: Option<PathBuf>,
     pub checkpoint_seconds: Option<f64>,
+    pub outputs_dir: Option<PathBuf>,
 }
 
 impl Partial {
@@ -136,6 +147,7 @@ impl Partial {
             max_attempts: self.max_attempts.or(other.max_attempts),
             checkpoint_dir: self.checkpoint_dir.or(other.checkpoint_dir),
             checkpoint_seconds: self.checkpoint_seconds.or(other.checkpoint_seconds),
+            outputs_dir: self.outputs_dir.or(other.outputs_dir),
         }
     }
 
@@ -183,6 +195,7 @@ impl Partial {
                 dir: self.checkpoint_dir.unwrap_or_else(|| default_checkpoint_dir(&db)),
                 every: Duration::from_secs_f64(checkpoint_seconds),
             },
+            outputs_dir: self.outputs_dir.unwrap_or_else(|| default_outputs_dir(&db)),
             db,
             workers: positive("workers", self.workers.unwrap_or(DEFAULT_WORKERS))?,
             threads_per_job: positive("threads_per_job", self.threads_per_job.unwrap_or(cores))?,

@@ -53,6 +53,7 @@ impl Application {
             metrics: self.state.metrics.clone(),
             queue: s.queue.clone(),
             checkpoints: s.checkpoints.clone(),
+            outputs_dir: s.outputs_dir.clone(),
             threads_per_job: s.threads_per_job,
             wake: self.state.wake.clone(),
         });

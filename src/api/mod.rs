@@ -5,6 +5,7 @@ mod auth;
 pub mod dto;
 pub mod error;
 mod extract;
+pub mod files;
 pub mod listing;
 pub mod openapi;
 mod routes;
@@ -44,6 +45,8 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs", get(routes::list_jobs))
         .route("/v1/jobs/{id}", get(routes::get_job).delete(routes::cancel_job))
         .route("/v1/jobs/{id}/result", get(routes::get_result))
+        .route("/v1/jobs/{id}/files", get(files::list_files))
+        .route("/v1/jobs/{id}/files/{name}", get(files::get_file))
         .route("/v1/results", get(listing::list_results))
         .route("/v1/evaluate", post(routes::evaluate))
         .route("/v1/statistics", get(routes::statistics))

@@ -1,7 +1,7 @@
 //! The OpenAPI document, generated from the handlers' `#[utoipa::path]` attributes and the
 //! DTOs' `ToSchema` derives, so it cannot drift from the code's types.
 
-use super::{listing, routes};
+use super::{files, listing, routes};
 use utoipa::openapi::security::{HttpAuthScheme, HttpBuilder, SecurityScheme};
 use utoipa::{Modify, OpenApi};
 
@@ -34,6 +34,8 @@ impl Modify for BearerScheme {
         routes::cancel_job,
         routes::get_result,
         listing::list_results,
+        files::list_files,
+        files::get_file,
         routes::evaluate,
         routes::statistics,
         routes::openapi,

@@ -28,7 +28,7 @@ enum Command {
     /// Answers N-body encounter records (SPH or scaling law): one JSON result line per record.
     Encounter(encounter::EncounterArgs),
     /// The HTTP job service: batches of encounter records in, results and statistics out.
-    Serve(serve::ServeArgs),
+    Serve(Box<serve::ServeArgs>),
 }
 
 /// Parses the command line, runs the command, prints its JSON.

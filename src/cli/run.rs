@@ -4,8 +4,8 @@
 //! statistics of the final state (and a brief record of them at every output time).
 
 use crate::output::checkpoint::{self, RunState};
-use crate::output::picture::{write_damage_picture, View};
-use crate::output::vtu::{write_collection, write_snapshot};
+use crate::output::frame::{body_centre, write_frame, Frame};
+use crate::output::vtu::write_collection;
 use anyhow::Context as _;
 use clap::Args;
 use impact::crater::CraterAxis;
@@ -265,14 +265,6 @@ fn resume(dir: &Path, end_time: Option<f64>) -> anyhow::Result<serde_json::Value
     Ok(continue_run(dir, &ic, sim, state.next_output, peak, summary, end_time)?.summary)
 }
 
-fn time_label(t: f64, end_time: f64) -> String {
-    if end_time < 1e-3 {
-        format!("t = {:.2} us", t * 1e6)
-    } else {
-        format!("t = {:.3} ms", t * 1e3)
-    }
-}
-
 fn continue_run(
     out: &Path,
     ic: &InitialConditions,
@@ -395,20 +387,6 @@ fn continue_run(
     Ok(Finished { summary: serde_json::to_value(&summary)?, sim, peak })
 }
 
-/// The centre of mass of `body` (the origin if it has no particles).
-fn body_centre(p: &sph::Particles, body: u32) -> nalgebra::Vector3<f64> {
-    let (mut m, mut c) = (0.0, nalgebra::Vector3::zeros());
-    for a in (0..p.len()).filter(|&a| p.body[a] == body) {
-        m += p.mass[a];
-        c += p.pos[a] * p.mass[a];
-    }
-    if m > 0.0 {
-        c / m
-    } else {
-        c
-    }
-}
-
 fn write_summary(out: &Path, summary: &Summary) -> anyhow::Result<()> {
     let path = out.join(SUMMARY);
     std::fs::write(&path, serde_json::to_string_pretty(summary)?)
@@ -423,22 +401,9 @@ fn write_output(
     time: f64,
     end: f64,
 ) -> anyhow::Result<OutputRecord> {
-    let rates = sim.rates()?;
-    let snapshot = format!("snapshot_{index:03}.vtu");
-    write_snapshot(&out.join(&snapshot), sim, &rates.pressure)?;
-    let picture = format!("damage_{index:03}.png");
+    let Frame { snapshot, picture } = write_frame(out, ic, sim, index, time, end)?;
     let target = ic.target.unwrap_or(0);
     let p = sim.particles();
-    let centre = body_centre(p, target as u32);
-    let view = View {
-        particles: p,
-        body: target as u32,
-        centre,
-        normal: ic.cut_plane_normal,
-        spacing: ic.spacing,
-        label: time_label(time, end),
-    };
-    write_damage_picture(&out.join(&picture), &view)?;
     let half = damaged_mass_fractions(p, ic.bodies.len(), 0.5);
     let most = damaged_mass_fractions(p, ic.bodies.len(), 0.9);
     let damage =

@@ -72,6 +72,10 @@ pub struct ServeArgs {
     /// Seconds between two checkpoints of a running SPH job [default: 300].
     #[arg(long, env = "COLLIDE_CHECKPOINT_SECONDS")]
     pub checkpoint_seconds: Option<f64>,
+    /// Folder of the outputs kept by jobs with `run.keep_outputs` [default: the database's
+    /// path + `.outputs`].
+    #[arg(long, env = "COLLIDE_OUTPUTS_DIR")]
+    pub outputs_dir: Option<PathBuf>,
     /// Test hook, hidden from --help: `stand-in` swaps the coupling for the stand-in runner
     /// the service tests drive. Not a setting (no variable, no config key), so that no
     /// deployment can pick it by accident.
@@ -99,6 +103,7 @@ impl ServeArgs {
             max_attempts: self.max_attempts,
             checkpoint_dir: self.checkpoint_dir.clone(),
             checkpoint_seconds: self.checkpoint_seconds,
+            outputs_dir: self.outputs_dir.clone(),
         }
     }
 }

@@ -3,5 +3,6 @@
 
 pub mod checkpoint;
 pub mod font;
+pub mod frame;
 pub mod picture;
 pub mod vtu;

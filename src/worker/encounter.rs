@@ -243,6 +243,17 @@ impl JobRunner for EncounterRunner {
             },
         };
         let (_, start, end) = run.times();
+        // Kept outputs: the bodies as built (for the pictures), and the folder's snapshots so
+        // far (a resumed run wrote those before its output index).
+        let outputs = match &job.outputs {
+            None => None,
+            Some(dir) => {
+                std::fs::create_dir_all(dir)
+                    .map_err(|e| JobFailure::Failed(format!("creating the outputs folder: {e}")))?;
+                Some((dir.clone(), run.initial_conditions().clone()))
+            }
+        };
+        let mut output_error = None;
         loop {
             let last_save = Instant::now();
             let mut save_due = false;
@@ -262,9 +273,21 @@ impl JobRunner for EncounterRunner {
                             ControlFlow::Continue(())
                         }
                     }
-                    RunEvent::Output { .. } => ControlFlow::Continue(()),
+                    RunEvent::Output { index, time, sim } => match &outputs {
+                        None => ControlFlow::Continue(()),
+                        Some((dir, ic)) => match write_outputs(dir, ic, sim, index, time, end) {
+                            Ok(()) => ControlFlow::Continue(()),
+                            Err(e) => {
+                                output_error = Some(e);
+                                ControlFlow::Break(())
+                            }
+                        },
+                    },
                 })
                 .map_err(failed)?;
+            if let Some(e) = output_error.take() {
+                return Err(JobFailure::Failed(format!("writing the job's outputs: {e:#}")));
+            }
             if reached == RunEnd::Reached {
                 break;
             }
@@ -276,8 +299,31 @@ impl JobRunner for EncounterRunner {
         let mut result = run.finish().map_err(failed)?;
         result.add_record_warnings(&warnings);
         let _ = progress(1.0);
-        result_json(&result).map_err(JobFailure::Failed)
+        let value = result_json(&result).map_err(JobFailure::Failed)?;
+        if let Some((dir, _)) = &outputs {
+            let text = serde_json::to_string_pretty(&value).map_err(|e| JobFailure::Failed(e.to_string()))?;
+            std::fs::write(dir.join("result.json"), text)
+                .map_err(|e| JobFailure::Failed(format!("writing the job's outputs: result.json: {e}")))?;
+        }
+        Ok(value)
     }
+}
+
+/// A kept job's output `index`: its snapshot and picture (as `collide run` writes them), and
+/// `snapshots.pvd` listing every snapshot so far with its time.
+fn write_outputs(
+    dir: &std::path::Path,
+    ic: &impact::scenario::InitialConditions,
+    sim: &sph::Simulation,
+    index: usize,
+    time: f64,
+    end: f64,
+) -> anyhow::Result<()> {
+    crate::output::frame::write_frame(dir, ic, sim, index, time, end)?;
+    let snapshots: Vec<(f64, String)> =
+        (0..=index).map(|k| (ic.output_times[k], format!("snapshot_{k:03}.vtu"))).collect();
+    crate::output::vtu::write_collection(&dir.join("snapshots.pvd"), &snapshots)?;
+    Ok(())
 }
 
 #[cfg(test)]
@@ -298,7 +344,7 @@ mod tests {
     #[test]
     fn settings_map_to_the_options_collide_encounter_uses() {
         let runner = EncounterRunner::new(2_000_000);
-        let run = RunSettings { particles: 400, model: Model::Sph, end_time_factor: 2.0 };
+        let run = RunSettings { particles: 400, end_time_factor: 2.0, ..RunSettings::default() };
         let o = runner.options(&run);
         let cli = CouplingOptions { particles: 400, end_time_factor: 2.0, ..CouplingOptions::default() };
         assert_eq!(o, cli);

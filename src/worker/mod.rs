@@ -33,6 +33,8 @@ pub struct WorkerContext {
     pub metrics: Arc<Metrics>,
     pub queue: QueueSettings,
     pub checkpoints: CheckpointSettings,
+    /// Where jobs with `run.keep_outputs` write their outputs, one folder per job.
+    pub outputs_dir: std::path::PathBuf,
     pub threads_per_job: usize,
     /// Notified when jobs are queued, so an idle worker starts at once.
     pub wake: Arc<Notify>,

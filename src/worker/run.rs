@@ -144,15 +144,18 @@ async fn run_claimed(
 }
 
 fn job_input(ctx: &WorkerContext, job: &Claimed) -> Result<JobInput, String> {
+    let run: crate::worker::runner::RunSettings =
+        serde_json::from_str(&job.run).map_err(|e| format!("stored run settings: {e}"))?;
     Ok(JobInput {
         job_id: uuid::Uuid::parse_str(&job.id).map_err(|e| format!("job id: {e}"))?,
         encounter_id: job.encounter_id.clone(),
         record: serde_json::from_str(&job.record).map_err(|e| format!("stored record: {e}"))?,
-        run: serde_json::from_str(&job.run).map_err(|e| format!("stored run settings: {e}"))?,
         threads: ctx.threads_per_job,
         checkpoint: JobCheckpoint {
             path: checkpoints::path(&ctx.checkpoints.dir, &job.id),
             every: ctx.checkpoints.every,
         },
+        outputs: run.keep_outputs.then(|| ctx.outputs_dir.join(&job.id)),
+        run,
     })
 }

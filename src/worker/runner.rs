@@ -40,13 +40,16 @@ pub struct RunSettings {
     pub model: Model,
     /// The run's end time in units of the collision's crossing time.
     pub end_time_factor: f64,
+    /// Keep what `collide run` writes for each SPH job (snapshots, damage pictures, the
+    /// result) in the service's outputs folder, listed by `GET /v1/jobs/{id}/files`.
+    pub keep_outputs: bool,
 }
 
 impl Default for RunSettings {
     /// A few thousand particles: enough for the largest remnant and the water bins, small
     /// enough that a batch of hundreds finishes on one machine.
     fn default() -> Self {
-        Self { particles: 5000, model: Model::Sph, end_time_factor: 1.0 }
+        Self { particles: 5000, model: Model::Sph, end_time_factor: 1.0, keep_outputs: false }
     }
 }
 
@@ -126,6 +129,9 @@ pub struct JobInput {
     /// file when it exists (the job was requeued), saves every `every` and when stopped; the
     /// service removes the file once the job has ended. A runner without saved states ignores it.
     pub checkpoint: JobCheckpoint,
+    /// Where the run writes its outputs (snapshots, pictures, result) when the batch keeps
+    /// them: the job's own folder, created by the runner. None: nothing is written.
+    pub outputs: Option<std::path::PathBuf>,
 }
 
 /// The checkpoint file of one job.

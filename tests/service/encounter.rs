@@ -333,3 +333,65 @@ async fn a_real_job_resumes_from_its_checkpoint_after_sigterm_and_sigkill() {
     assert_eq!(stored, line, "the twice-resumed job's result is the uninterrupted run's");
     println!("resumed at {resumed:.3} after SIGKILL at {before_kill:.3}; after SIGTERM at {before_term:.3}");
 }
+
+/// `run.keep_outputs`: an SPH job keeps what `collide run` writes (snapshots, pictures, the
+/// `.pvd` index) and its result in the outputs folder, listed and served by
+/// `/v1/jobs/{id}/files`; names that could leave the job's folder are refused, a job that kept
+/// nothing lists nothing, and an unknown job is a 404.
+#[tokio::test]
+async fn a_job_that_keeps_its_outputs_serves_its_snapshots_pictures_and_result() {
+    let dir = scratch();
+    let server = one_worker_encounter_server(&dir);
+    let c = client();
+    let run = json!({"particles": PARTICLES, "end_time_factor": END_TIME_FACTOR, "keep_outputs": true});
+    let (status, kept) =
+        post_batch(&c, &server, &json!({"encounters": [tiny_collision()], "run": run})).await;
+    assert_eq!(status, 202, "{kept}");
+    let mut plain_record = tiny_collision();
+    plain_record["t"] = json!(50.0);
+    let plain_run = json!({"particles": PARTICLES, "end_time_factor": END_TIME_FACTOR});
+    let (_, plain) = post_batch(&c, &server, &json!({"encounters": [plain_record], "run": plain_run})).await;
+    let (kept_job, plain_job) = (job_ids(&kept).remove(0), job_ids(&plain).remove(0));
+    for id in [&kept_job, &plain_job] {
+        wait_for(Duration::from_secs(120), "the job done", || async {
+            (status_of(&c, &server, id).await == "done").then_some(())
+        })
+        .await;
+    }
+    let listing = get_json(&c, &server.url(&format!("/v1/jobs/{kept_job}/files"))).await;
+    let names: Vec<&str> =
+        listing["files"].as_array().unwrap().iter().map(|f| f["name"].as_str().unwrap()).collect();
+    let snapshots = names.iter().filter(|n| n.starts_with("snapshot_") && n.ends_with(".vtu")).count();
+    let pictures = names.iter().filter(|n| n.starts_with("damage_") && n.ends_with(".png")).count();
+    assert!(snapshots >= 1 && pictures == snapshots, "{names:?}");
+    assert!(names.contains(&"snapshots.pvd") && names.contains(&"result.json"), "{names:?}");
+    let file = |name: &str| c.get(server.url(&format!("/v1/jobs/{kept_job}/files/{name}"))).send();
+    let result = file("result.json").await.unwrap();
+    assert_eq!(result.headers()["content-type"], "application/json");
+    let kept_result: Value = result.json().await.unwrap();
+    let stored = get_json(&c, &server.url(&format!("/v1/jobs/{kept_job}/result"))).await;
+    assert_eq!(kept_result, stored, "result.json is the job's result");
+    let png = file("damage_000.png").await.unwrap();
+    assert_eq!(png.headers()["content-type"], "image/png");
+    let bytes = png.bytes().await.unwrap();
+    let listed = listing["files"].as_array().unwrap().iter().find(|f| f["name"] == "damage_000.png").unwrap();
+    assert_eq!(bytes.len() as u64, listed["bytes"].as_u64().unwrap());
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let vtu =
+        String::from_utf8(file("snapshot_000.vtu").await.unwrap().bytes().await.unwrap().to_vec()).unwrap();
+    assert!(vtu.contains("<VTKFile") && vtu.contains("UnstructuredGrid"));
+
+    for bad in ["..%2F..%2Fcollide.db", ".hidden", "a%2Fb", "...", "x%20y"] {
+        let r = file(bad).await.unwrap();
+        assert_eq!(r.status(), 400, "{bad}");
+        let e: Value = r.json().await.unwrap();
+        assert_eq!(e["error"], "bad_request", "{bad}: {e}");
+    }
+    assert_eq!(file("snapshot_999.vtu").await.unwrap().status(), 404);
+    let nothing = get_json(&c, &server.url(&format!("/v1/jobs/{plain_job}/files"))).await;
+    assert_eq!(nothing["files"], json!([]), "a job that kept nothing lists nothing");
+    let unknown = uuid::Uuid::now_v7();
+    for path in [format!("/v1/jobs/{unknown}/files"), format!("/v1/jobs/{unknown}/files/result.json")] {
+        assert_eq!(c.get(server.url(&path)).send().await.unwrap().status(), 404, "{path}");
+    }
+}

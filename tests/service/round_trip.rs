@@ -178,6 +178,8 @@ async fn every_route_is_in_the_openapi_document_and_health_and_metrics_answer() 
         ("delete", "/v1/jobs/{id}"),
         ("get", "/v1/jobs/{id}/result"),
         ("get", "/v1/results"),
+        ("get", "/v1/jobs/{id}/files"),
+        ("get", "/v1/jobs/{id}/files/{name}"),
         ("post", "/v1/evaluate"),
         ("get", "/v1/statistics"),
         ("get", "/v1/openapi.json"),
@@ -193,7 +195,9 @@ async fn every_route_is_in_the_openapi_document_and_health_and_metrics_answer() 
     for (path, ops) in doc["paths"].as_object().unwrap() {
         for method in ops.as_object().unwrap().keys() {
             documented += 1;
-            let url = server.url(&path.replace("{id}", &uuid::Uuid::now_v7().to_string()));
+            let url = server.url(
+                &path.replace("{id}", &uuid::Uuid::now_v7().to_string()).replace("{name}", "result.json"),
+            );
             let req = match method.as_str() {
                 "get" => c.get(url),
                 "post" => c.post(url).json(&json!({})),

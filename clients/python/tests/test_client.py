@@ -92,3 +92,20 @@ def test_a_wrong_token_raises_unauthorized():
                 Client(u, token="wrong").submit([collision()], run={"model": "scaling-law"})
             assert e.value.status == 401
             assert Client(u, token="s3cret-token-of-the-test").submit([collision()], run={"model": "scaling-law"})
+
+
+def test_a_kept_sph_jobs_files_are_listed_and_downloaded(client, tmp_path):
+    batch = client.submit([collision(t=11.0)], run={"particles": 300, "end_time_factor": 1.0, "keep_outputs": True})
+    client.wait(batch, progress=False, timeout=300)
+    job = client.last_batch.record_jobs[0]
+    files = {f["name"]: f["bytes"] for f in client.files(job)}
+    assert "result.json" in files and "snapshots.pvd" in files and "damage_000.png" in files, files
+    path = client.download(job, "damage_000.png", str(tmp_path / "d.png"))
+    data = open(path, "rb").read()
+    assert len(data) == files["damage_000.png"] and data[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(CollideError) as e:
+        client.download(job, "../collide.db", str(tmp_path / "x"))
+    assert e.value.status == 400
+    plain = client.submit([collision(t=12.0)], run={"model": "scaling-law"})
+    assert client.files(client.last_batch.record_jobs[0]) == []
+    assert plain

@@ -72,10 +72,13 @@ class RunSettings:
     model: Optional[str] = None
     particles: Optional[int] = None
     end_time_factor: Optional[float] = None
+    #: Keep each SPH job's snapshots, pictures and result on the server (:meth:`Client.files`).
+    keep_outputs: Optional[bool] = None
 
     def to_json(self) -> JSON:
         return {k: v for k, v in (("model", self.model), ("particles", self.particles),
-                                  ("end_time_factor", self.end_time_factor)) if v is not None}
+                                  ("end_time_factor", self.end_time_factor),
+                                  ("keep_outputs", self.keep_outputs)) if v is not None}
 
 
 @dataclass
@@ -252,6 +255,26 @@ class Client:
         if unknown and (self.strict if strict is None else strict):
             raise UnknownKeyWarning(unknown)
         return Evaluation(answer["status"], result)
+
+    def files(self, job_id: str) -> List[JSON]:
+        """The files a job kept (``run.keep_outputs``): ``[{name, bytes}]``, empty if none."""
+        return self._request("GET", f"/v1/jobs/{job_id}/files")["files"]
+
+    def download(self, job_id: str, name: str, path: str) -> str:
+        """Saves one kept file of the job (a name from :meth:`files`) at ``path``."""
+        url = f"{self.url}/v1/jobs/{urllib.parse.quote(job_id)}/files/{urllib.parse.quote(name, safe='')}"
+        req = urllib.request.Request(url, headers={"Authorization": f"Bearer {self.token}"} if self.token else {})
+        try:
+            with urllib.request.urlopen(req, timeout=self.timeout) as resp, open(path, "wb") as out:
+                while True:
+                    chunk = resp.read(1 << 20)
+                    if not chunk:
+                        break
+                    out.write(chunk)
+        except urllib.error.HTTPError as e:
+            err = json.loads(e.read().decode(errors="replace") or "{}")
+            raise CollideError(e.code, err.get("error", "http_error"), err.get("detail", "")) from None
+        return path
 
     def health(self) -> JSON:
         return self._request("GET", "/healthz")

@@ -313,7 +313,7 @@ class Resolver:
             e = self.client.evaluate(record)
             return e.status, e.result
         run = RunSettings(model="sph", particles=self.run.get("particles"),
-                          end_time_factor=self.run.get("end_time_factor"))
+                          end_time_factor=self.run.get("end_time_factor"), keep_outputs=self.run.get("keep_outputs"))
         batch = self.client.submit([record], run=run, campaign=self.campaign)
         self.client.wait(batch, progress=self.progress)
         answer = self.client.answers(batch=batch)[0]

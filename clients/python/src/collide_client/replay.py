@@ -43,9 +43,10 @@ def load_log(path: str) -> List[JSON]:
 def submit(client: Client, entries: Sequence[Mapping[str, Any]], *, run: Optional[Mapping[str, Any]] = None,
            campaign: Optional[str] = None, name: Optional[str] = None) -> str:
     """Submits the logged records as one SPH batch (record order = log order); returns the
-    batch id. ``run`` may set ``particles`` and ``end_time_factor``."""
+    batch id. ``run`` may set ``particles``, ``end_time_factor`` and ``keep_outputs``."""
     run = dict(run or {})
-    settings = RunSettings(model="sph", particles=run.get("particles"), end_time_factor=run.get("end_time_factor"))
+    settings = RunSettings(model="sph", particles=run.get("particles"), end_time_factor=run.get("end_time_factor"),
+                           keep_outputs=run.get("keep_outputs"))
     return client.submit([e["record"] for e in entries], run=settings, campaign=campaign, name=name)
 
 

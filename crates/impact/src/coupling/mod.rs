@@ -339,6 +339,11 @@ impl SphRun<'_> {
         Ok(end)
     }
 
+    /// The bodies as built (the run's output times, target, cut plane and spacing among them).
+    pub fn initial_conditions(&self) -> &InitialConditions {
+        &self.ic
+    }
+
     /// The simulated time now, the run's start (before contact) and its end (s).
     pub fn times(&self) -> (f64, f64, f64) {
         (self.sim.time(), self.ic.start_time, self.ic.end_time)
