@@ -9,6 +9,7 @@ use crate::output::vtu::write_collection;
 use anyhow::Context as _;
 use clap::Args;
 use impact::crater::CraterAxis;
+use impact::fragments::{AggregateSet, FragmentSet};
 use impact::run::{damage_by_depth, damaged_mass_fractions, drive, DepthDamage, RunEvent};
 use impact::scenario::{BodySummary, InitialConditions, Scenario};
 use impact::statistics::{
@@ -310,10 +311,16 @@ fn continue_run(
             ControlFlow::Continue(())
         }
         RunEvent::Output { index, time, sim } => {
-            match write_output(out, ic, sim, index, time, end).and_then(|mut record| {
-                record.statistics = Some(analysis.analyse(sim.particles(), &peak)?.brief());
-                Ok(record)
-            }) {
+            let written = analysis
+                .analyse_with_sets(sim.particles(), &peak)
+                .map_err(anyhow::Error::from)
+                .and_then(|state| {
+                    let sets = (&state.fragments.damage_aware, &state.aggregates.damage_aware);
+                    let mut record = write_output(out, ic, sim, index, time, end, sets)?;
+                    record.statistics = Some(state.statistics.brief());
+                    Ok(record)
+                });
+            match written {
                 Ok(record) => {
                     snapshots.push((time, record.snapshot.clone()));
                     summary.outputs.push(record);
@@ -400,8 +407,9 @@ fn write_output(
     index: usize,
     time: f64,
     end: f64,
+    sets: (&FragmentSet, &AggregateSet),
 ) -> anyhow::Result<OutputRecord> {
-    let Frame { snapshot, picture } = write_frame(out, ic, sim, index, time, end)?;
+    let Frame { snapshot, picture } = write_frame(out, ic, sim, index, time, end, Some(sets))?;
     let target = ic.target.unwrap_or(0);
     let p = sim.particles();
     let half = damaged_mass_fractions(p, ic.bodies.len(), 0.5);

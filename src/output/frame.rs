@@ -2,7 +2,8 @@
 //! service's jobs that keep their outputs (`run.keep_outputs`) write them.
 
 use super::picture::{write_damage_picture, View};
-use super::vtu::write_snapshot;
+use super::vtu::{write_snapshot, Labels};
+use impact::fragments::{AggregateSet, FragmentSet};
 use impact::scenario::InitialConditions;
 use nalgebra::Vector3;
 use sph::Simulation;
@@ -44,7 +45,8 @@ pub fn time_label(t: f64, end_time: f64) -> String {
 }
 
 /// Writes `snapshot_<index>.vtu` and `damage_<index>.png` of `sim` at output `index` (time
-/// `time` of a run ending at `end`) into `out`.
+/// `time` of a run ending at `end`) into `out`; `sets`, the damage-aware fragments of this
+/// state and their aggregates, label each particle in the snapshot.
 pub fn write_frame(
     out: &Path,
     ic: &InitialConditions,
@@ -52,10 +54,20 @@ pub fn write_frame(
     index: usize,
     time: f64,
     end: f64,
+    sets: Option<(&FragmentSet, &AggregateSet)>,
 ) -> anyhow::Result<Frame> {
     let rates = sim.rates()?;
     let snapshot = format!("snapshot_{index:03}.vtu");
-    write_snapshot(&out.join(&snapshot), sim, &rates.pressure)?;
+    let material_names: Vec<String> = ic.materials.iter().map(|m| m.name.clone()).collect();
+    let body_names: Vec<String> = ic.bodies.iter().map(|b| b.name.clone()).collect();
+    let labels = Labels {
+        material_names: &material_names,
+        body_names: &body_names,
+        fragment: sets.map(|(f, _)| f.fragment_of.clone()),
+        aggregate: sets
+            .map(|(f, a)| f.fragment_of.iter().map(|&k| a.aggregate_of_fragment[k as usize]).collect()),
+    };
+    write_snapshot(&out.join(&snapshot), sim, &rates.pressure, &labels)?;
     let picture = format!("damage_{index:03}.png");
     let target = ic.target.unwrap_or(0);
     let p = sim.particles();

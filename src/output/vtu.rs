@@ -1,6 +1,13 @@
 //! Snapshots as VTK XML UnstructuredGrid files (`.vtu`), one vertex cell per particle, with
 //! every field as point data in inline base64 binary (little-endian, UInt64 headers), and a
 //! `.pvd` collection that gives ParaView the times.
+//!
+//! The grid's field data holds the time (`TimeValue`, VTK's name for it, in s after first
+//! contact) and the names behind the integer codes: one one-value array per material
+//! (`material:basalt` = 0) and per body (`body:target` = 0), which ParaView lists in its
+//! information panel and meshio reads into `mesh.field_data`. With the fragments of the state,
+//! each particle also carries its damage-aware fragment (`fragment`, 0 the most massive) and
+//! the bound aggregate that fragment belongs to (`aggregate`, 0 the largest remnant).
 
 use base64::Engine;
 use sph::particles::FieldValues;
@@ -29,18 +36,48 @@ fn i64s(values: impl Iterator<Item = i64>) -> Vec<u8> {
     values.flat_map(i64::to_le_bytes).collect()
 }
 
+/// What a snapshot says beside the particle fields: the names behind the material and body
+/// codes, and each particle's fragment and aggregate (indices, by particle index) where known.
+#[derive(Clone, Debug, Default)]
+pub struct Labels<'a> {
+    pub material_names: &'a [String],
+    pub body_names: &'a [String],
+    pub fragment: Option<Vec<u32>>,
+    pub aggregate: Option<Vec<u32>>,
+}
+
+/// `text` safe inside an XML attribute.
+fn attribute(text: &str) -> String {
+    text.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;").replace('"', "&quot;")
+}
+
 /// Writes the current state of `sim` to `path`: every particle field ([`Particles::fields`],
-/// under its own name but for the few renamed here; D itself rather than D^(1/3)), and the
-/// damage-reduced pressure `pressure`.
-pub fn write_snapshot(path: &Path, sim: &Simulation, pressure: &[f64]) -> std::io::Result<()> {
+/// under its own name but for the few renamed here; D itself rather than D^(1/3)), the
+/// damage-reduced pressure `pressure`, and `labels` (module docs).
+pub fn write_snapshot(
+    path: &Path,
+    sim: &Simulation,
+    pressure: &[f64],
+    labels: &Labels,
+) -> std::io::Result<()> {
     let p: &Particles = sim.particles();
     let n = p.len();
     let mut xml = String::new();
     let _ = write!(
         xml,
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n<!-- time = {:e} s after first contact -->\n<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n<Points>\n",
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n<UnstructuredGrid>\n<FieldData>\n<DataArray type=\"Float64\" Name=\"TimeValue\" NumberOfTuples=\"1\" format=\"ascii\">{:e}</DataArray>\n",
         sim.time()
     );
+    for (kind, names) in [("material", labels.material_names), ("body", labels.body_names)] {
+        for (code, name) in names.iter().enumerate() {
+            let _ = writeln!(
+                xml,
+                "<DataArray type=\"Int64\" Name=\"{kind}:{}\" NumberOfTuples=\"1\" format=\"ascii\">{code}</DataArray>",
+                attribute(name)
+            );
+        }
+    }
+    let _ = write!(xml, "</FieldData>\n<Piece NumberOfPoints=\"{n}\" NumberOfCells=\"{n}\">\n<Points>\n");
     data_array(&mut xml, "position", "Float64", 3, &f64s(p.pos.iter().flat_map(|x| x.iter().copied())));
     xml.push_str("</Points>\n<Cells>\n");
     data_array(&mut xml, "connectivity", "Int64", 1, &i64s(0..n as i64));
@@ -48,6 +85,11 @@ pub fn write_snapshot(path: &Path, sim: &Simulation, pressure: &[f64]) -> std::i
     data_array(&mut xml, "types", "UInt8", 1, &vec![1u8; n]);
     xml.push_str("</Cells>\n<PointData Scalars=\"damage\" Vectors=\"velocity\">\n");
     data_array(&mut xml, "pressure", "Float64", 1, &f64s(pressure.iter().copied()));
+    for (name, ids) in [("fragment", &labels.fragment), ("aggregate", &labels.aggregate)] {
+        if let Some(ids) = ids {
+            data_array(&mut xml, name, "Int64", 1, &i64s(ids.iter().map(|&i| i64::from(i))));
+        }
+    }
     for field in p.fields() {
         if field.values.is_empty() {
             continue;

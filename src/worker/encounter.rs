@@ -319,7 +319,8 @@ fn write_outputs(
     time: f64,
     end: f64,
 ) -> anyhow::Result<()> {
-    crate::output::frame::write_frame(dir, ic, sim, index, time, end)?;
+    let (fragments, aggregates) = impact::coupling::post_collision::bodies_of(sim.particles(), ic)?;
+    crate::output::frame::write_frame(dir, ic, sim, index, time, end, Some((&fragments, &aggregates)))?;
     let snapshots: Vec<(f64, String)> =
         (0..=index).map(|k| (ic.output_times[k], format!("snapshot_{k:03}.vtu"))).collect();
     crate::output::vtu::write_collection(&dir.join("snapshots.pvd"), &snapshots)?;

@@ -380,6 +380,10 @@ async fn a_job_that_keeps_its_outputs_serves_its_snapshots_pictures_and_result()
     let vtu =
         String::from_utf8(file("snapshot_000.vtu").await.unwrap().bytes().await.unwrap().to_vec()).unwrap();
     assert!(vtu.contains("<VTKFile") && vtu.contains("UnstructuredGrid"));
+    for label in ["Name=\"TimeValue\"", "Name=\"material:basalt\"", "Name=\"fragment\"", "Name=\"aggregate\""]
+    {
+        assert!(vtu.contains(label), "the snapshot has {label}");
+    }
 
     for bad in ["..%2F..%2Fcollide.db", ".hidden", "a%2Fb", "...", "x%20y"] {
         let r = file(bad).await.unwrap();

@@ -53,6 +53,7 @@ use super::{
     BodyValues, CouplingError, SphPlan, VectorSum,
 };
 use crate::encounter::Warning;
+use crate::fragments::{find_aggregates, find_fragments, AggregateSet, FragmentSet, Linking};
 use crate::scenario::InitialConditions;
 use crate::statistics::{Analysis, CompensatedSum, PeakEnergy};
 use nalgebra::Vector3;
@@ -293,6 +294,20 @@ pub fn finish(
         run: Some(run),
         warnings,
     })
+}
+
+/// The damage-aware fragments of the state `p` and their aggregates, as [`finish`] finds the
+/// bodies of a result (fluid particles counted fully damaged): for labelling the particles of
+/// a snapshot, so that its aggregate 0 is the result's largest body at the end time.
+pub fn bodies_of(
+    p: &Particles,
+    ic: &InitialConditions,
+) -> Result<(FragmentSet, AggregateSet), crate::fragments::FragmentError> {
+    let analysis = Analysis::from_initial_conditions(ic);
+    let fragments =
+        find_fragments(&fluid_as_damaged(p, ic), &analysis.initial_h_by_id, Linking::DamageAware)?;
+    let aggregates = find_aggregates(&fragments.fragments);
+    Ok((fragments, aggregates))
 }
 
 /// `p` with every particle of a fluid material fully damaged (module docs, "Which
