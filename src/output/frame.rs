@@ -1,7 +1,7 @@
 //! One output time as files: the VTU snapshot and the damage picture, as `collide run` and the
 //! service's jobs that keep their outputs (`run.keep_outputs`) write them.
 
-use super::picture::{write_damage_picture, View};
+use super::picture::{material_styles, write_damage_picture, Shading, View};
 use super::vtu::{write_snapshot, Labels};
 use impact::fragments::{AggregateSet, FragmentSet};
 use impact::scenario::InitialConditions;
@@ -71,13 +71,17 @@ pub fn write_frame(
     let picture = format!("damage_{index:03}.png");
     let target = ic.target.unwrap_or(0);
     let p = sim.particles();
+    let is_water: Vec<bool> =
+        (0..ic.materials.len()).map(|k| ic.water_materials.contains(&(k as u16))).collect();
+    let strengthless = ic.materials.iter().all(|m| m.rheology == sph::Rheology::Fluid);
     let view = View {
         particles: p,
-        body: target as u32,
         centre: body_centre(p, target as u32),
         normal: ic.cut_plane_normal,
         spacing: ic.spacing,
         label: time_label(time, end),
+        materials: material_styles(&material_names, &is_water),
+        shading: if strengthless { Shading::Speed } else { Shading::Damage },
     };
     write_damage_picture(&out.join(&picture), &view)?;
     Ok(Frame { snapshot, picture })
