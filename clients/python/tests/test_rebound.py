@@ -101,3 +101,51 @@ def test_a_collision_restored_from_the_archive_takes_another_answer_and_keeps_th
         water_out = sum(p.m * w.get(p.name, 0.0) for p in restored.particles)
         debris_water = result.debris.water_mass_si / result.mass_unit_si if result.debris else 0.0
         assert math.isclose(water_out + debris_water, before_w, rel_tol=1e-12)
+
+
+class _ThreeBodies:
+    """A stand-in for the service whose every collision returns three bodies (mass split
+    0.6/0.3/0.1 at the pair's centre of mass, spread along x, with the pair's momentum): it
+    exercises the bodies REBOUND can only take after the step."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def evaluate(self, record):
+        from collide_client import Evaluation, Result
+
+        self.calls += 1
+        a, b = record["bodies"]
+        m = a["m"] + b["m"]
+        x = [(a["m"] * a["x"][k] + b["m"] * b["x"][k]) / m for k in range(3)]
+        v = [(a["m"] * a["v"][k] + b["m"] * b["v"][k]) / m for k in range(3)]
+        sep = 20 * (a["r"] + b["r"])
+        bodies = []
+        for k, (f, dx) in enumerate([(0.6, 0.0), (0.3, sep), (0.1, -2 * sep)]):
+            # Positions shifted so that the centre of mass stays; velocities all the pair's.
+            pos = [x[0] + dx - (0.3 * sep - 0.2 * sep), x[1], x[2]]
+            bodies.append({"id": f"s{k}", "m": f * m, "r": a["r_physical"], "x": pos, "v": list(v),
+                           "water_mass_fraction": 0.0, "water_m_SI": 0.0, "m_SI": f * m, "parents": []})
+        return Evaluation("done", Result({"encounter_id": "stub", "model": "scaling-law", "bodies": bodies,
+                                           "debris": None, "summary": {"outcome_class": "erosion"}}))
+
+
+def test_bodies_beyond_the_two_replaced_are_added_after_the_step_and_the_totals_close():
+    sim, water = wet_disk(seed=2, n=40, inflation=30.0, e_max=0.1)
+    for name in water:
+        water[name] = 0.0
+    stub = _ThreeBodies()
+    resolver = Resolver(stub, inflation=30.0, water=water)
+    resolver.install(sim)
+    start = resolver.totals(sim)
+    n0 = sim.N
+    resolver.integrate(sim, 50 * 2 * math.pi)
+    assert stub.calls >= 1 and len(resolver.log) == stub.calls
+    assert sim.N == n0 + len(resolver.log), "each collision adds one particle: three bodies for two"
+    assert resolver._pending == [], "nothing is left pending after integrate()"
+    names = [p.name for p in sim.particles]
+    assert len(set(names)) == len(names)
+    added = [n for e in resolver.log for n in e["bodies"] if n.startswith("collide-")]
+    assert len(added) == len(resolver.log), "the third body of each collision gets a new name"
+    now = resolver.totals(sim)
+    assert abs(now["mass"] - start["mass"]) <= 1e-12 * start["mass"]
