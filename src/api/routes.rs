@@ -428,13 +428,19 @@ pub async fn statistics(
     };
     let (texts, no_contact) = results::summaries(&state.pool, &scope).await?;
     let stats = tokio::task::spawn_blocking(move || {
-        let summaries =
-            texts.iter().map(|t| serde_json::from_str::<ResultSummary>(t)).collect::<Result<Vec<_>, _>>()?;
-        Ok::<_, serde_json::Error>(statistics::aggregate(&summaries, no_contact as usize))
+        let parsed: Vec<Option<ResultSummary>> = texts
+            .iter()
+            .map(|t| serde_json::from_str::<ResultSummary>(t).ok().filter(ResultSummary::is_finite))
+            .collect();
+        let unreadable = parsed.iter().filter(|s| s.is_none()).count();
+        if unreadable > 0 {
+            tracing::warn!(unreadable, "stored summaries that cannot be aggregated were left out");
+        }
+        let summaries: Vec<ResultSummary> = parsed.into_iter().flatten().collect();
+        Statistics { unreadable, ..statistics::aggregate(&summaries, no_contact as usize) }
     })
     .await
-    .map_err(|e| ApiError::Internal(anyhow::anyhow!("aggregating panicked: {e}")))?
-    .map_err(|e| ApiError::Internal(anyhow::anyhow!("a stored summary does not parse: {e}")))?;
+    .map_err(|e| ApiError::Internal(anyhow::anyhow!("aggregating panicked: {e}")))?;
     Ok(Json(stats))
 }
 

@@ -101,6 +101,10 @@ pub struct Statistics {
     pub water_retention: WaterRetention,
     pub largest_fraction: Vec<LargestFractionBin>,
     pub fragments: Fragments,
+    /// Stored summaries that could not be read or hold non-finite figures, left out of every
+    /// figure above rather than failing the request (none are written today: a result whose
+    /// summary is not finite is refused when it is made).
+    pub unreadable: usize,
 }
 
 /// Aggregates the summaries.
@@ -159,6 +163,7 @@ pub fn aggregate(summaries: &[ResultSummary], no_contact: usize) -> Statistics {
 
     let count = summaries.len();
     Statistics {
+        unreadable: 0,
         results: count,
         outcomes,
         water_retention: WaterRetention { overall: Quantiles::of(all_water), bins },

@@ -118,6 +118,13 @@ fn result_json(result: &EncounterResult) -> Result<Value, String> {
         serde_json::to_value(result).map_err(|e| format!("the result does not serialise: {e}"))?;
     if result.outcome.class != EncounterClass::NoContact {
         let s = summary(result).ok_or("the result lacks the contact geometry of its summary")?;
+        if !s.is_finite() {
+            return Err(format!(
+                "the answer's figures are not finite (v/v_esc = {}, M_lr/M_tot = {}, Q_R/Q*_RD = {:?}): \
+                 the record is outside what the model can answer",
+                s.v_over_v_esc, s.largest_fraction, s.q_r_over_q_star_rd
+            ));
+        }
         value["summary"] =
             serde_json::to_value(s).map_err(|e| format!("the summary does not serialise: {e}"))?;
     }

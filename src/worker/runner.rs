@@ -174,6 +174,16 @@ pub struct ResultSummary {
     pub fragments: u64,
 }
 
+impl ResultSummary {
+    /// Every figure is a finite number (JSON has no infinities: a non-finite figure would be
+    /// stored as null and could not be aggregated).
+    pub fn is_finite(&self) -> bool {
+        let optional = [self.water_retention, self.q_r_over_q_star_rd, self.ls12_largest_fraction];
+        [self.v_over_v_esc, self.impact_angle_deg, self.largest_fraction].iter().all(|x| x.is_finite())
+            && optional.iter().flatten().all(|x| x.is_finite())
+    }
+}
+
 /// The science behind the service. Implementations are called from worker threads (never
 /// from the async runtime), so every method may do CPU work.
 pub trait JobRunner: Send + Sync + 'static {
@@ -198,4 +208,27 @@ pub trait JobRunner: Send + Sync + 'static {
         job: &JobInput,
         progress: &dyn Fn(f64) -> ControlFlow<()>,
     ) -> Result<serde_json::Value, JobFailure>;
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_summary_is_finite_only_if_every_figure_is() {
+        let s = ResultSummary {
+            outcome_class: OutcomeClass::Merger,
+            v_over_v_esc: 1.2,
+            impact_angle_deg: 30.0,
+            water_retention: None,
+            largest_fraction: 0.9,
+            q_r_over_q_star_rd: Some(0.1),
+            ls12_largest_fraction: Some(0.95),
+            fragments: 1,
+        };
+        assert!(s.is_finite());
+        assert!(!ResultSummary { v_over_v_esc: f64::INFINITY, ..s.clone() }.is_finite());
+        assert!(!ResultSummary { q_r_over_q_star_rd: Some(f64::NAN), ..s.clone() }.is_finite());
+        assert!(!ResultSummary { water_retention: Some(f64::NAN), ..s }.is_finite());
+    }
 }

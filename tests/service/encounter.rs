@@ -399,3 +399,45 @@ async fn a_job_that_keeps_its_outputs_serves_its_snapshots_pictures_and_result()
         assert_eq!(c.get(server.url(&path)).send().await.unwrap().status(), 404, "{path}");
     }
 }
+
+/// One record cannot break the statistics for everyone: a finite but unphysical record
+/// (1e160 m/s) is refused at its path, and a stored summary that cannot be aggregated (a
+/// figure nulled in the database, as a result stored before the checks could hold) is left
+/// out and counted, the statistics answering 200 for the campaign and globally.
+#[tokio::test]
+async fn an_unphysical_record_is_refused_and_an_unreadable_summary_does_not_break_statistics() {
+    let dir = scratch();
+    let db = db_path(&dir);
+    let server = one_worker_encounter_server(&dir);
+    let c = client();
+    let mut wild = tiny_collision();
+    wild["bodies"][1]["v"] = json!([-1e160, 0, 0]);
+    let (status, e) =
+        post_batch(&c, &server, &json!({"encounters": [wild], "run": {"model": "scaling-law"}})).await;
+    assert_eq!((status, e["error"].as_str()), (422, Some("invalid_records")), "{e}");
+    assert_eq!(e["errors"][0]["path"], "/bodies/1/v", "{e}");
+    assert!(e["errors"][0]["reason"].as_str().unwrap().contains("outside the physical range"), "{e}");
+
+    let body = json!({"campaign": "c", "encounters": [tiny_collision()], "run": {"model": "scaling-law"}});
+    let (status, created) = post_batch(&c, &server, &body).await;
+    assert_eq!(status, 202, "{created}");
+    let stats = get_json(&c, &server.url("/v1/statistics?campaign=c")).await;
+    assert_eq!((stats["results"].as_u64(), stats["unreadable"].as_u64()), (Some(1), Some(0)), "{stats}");
+    let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db))
+        .await
+        .unwrap();
+    sqlx::query("UPDATE results SET result = json_set(result, '$.summary.v_over_v_esc', NULL)")
+        .execute(&pool)
+        .await
+        .unwrap();
+    for url in ["/v1/statistics?campaign=c", "/v1/statistics"] {
+        let r = c.get(server.url(url)).send().await.unwrap();
+        assert_eq!(r.status(), 200, "{url}");
+        let stats: Value = r.json().await.unwrap();
+        assert_eq!(
+            (stats["results"].as_u64(), stats["unreadable"].as_u64()),
+            (Some(0), Some(1)),
+            "{url}: {stats}"
+        );
+    }
+}

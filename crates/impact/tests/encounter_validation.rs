@@ -419,3 +419,65 @@ fn duplicates_in_either_order() {
     let batch = parse_batch(&format!("[{h}, {h2}]")).unwrap();
     assert_eq!(batch.duplicates, [Duplicate { index: 1, duplicate_of: 0, swapped: true }]);
 }
+
+/// Finite values no collision code can answer are refused at their path, each saying its
+/// range; the edges of the ranges pass.
+#[test]
+fn values_outside_the_physical_ranges_are_refused_with_their_paths() {
+    let si = |edit: &dyn Fn(&mut Value)| {
+        let mut v = json!({
+            "record_type": "collision", "units": {"length": "m", "time": "s", "mass": "kg"},
+            "bodies": [
+                {"name": "a", "m": 3.4e19, "r": 150e3, "x": [0, 0, 0], "v": [0, 0, 0]},
+                {"name": "b", "m": 9.5e18, "r": 100e3, "x": [249e3, 0, 0], "v": [-300, 0, 0]}]});
+        edit(&mut v);
+        errors(&v)
+    };
+    let refused = |edit: &dyn Fn(&mut Value), path: &str, what: &str| {
+        let e = si(edit);
+        assert_eq!(e.len(), 1, "{path}: {e:?}");
+        assert_eq!(e[0].0, path);
+        assert!(e[0].1.contains(what) && e[0].1.contains("outside the physical range"), "{e:?}");
+    };
+    refused(&|v| v["bodies"][1]["v"] = json!([-1e160, 0, 0]), "records[0].bodies[1].v", "the speed");
+    refused(&|v| v["bodies"][0]["m"] = json!(1e-300), "records[0].bodies[0].m", "the mass");
+    refused(&|v| v["bodies"][0]["m"] = json!(1e31), "records[0].bodies[0].m", "50 Jupiter masses");
+    refused(&|v| v["bodies"][0]["r"] = json!(1e-9), "records[0].bodies[0].r", "the radius");
+    refused(
+        &|v| v["bodies"][1]["r_physical"] = json!(1e12),
+        "records[0].bodies[1].r_physical",
+        "physical radius",
+    );
+    refused(
+        &|v| v["bodies"][1]["x"] = json!([1e17, 0, 0]),
+        "records[0].bodies[1].x",
+        "distance from the origin",
+    );
+    refused(&|v| v["t"] = json!(1e20), "records[0].t", "the time");
+    // A unit slip that stays finite: 300 km/s written under au/yr is 1.4e9 m/s.
+    let mut slip = base();
+    slip["bodies"][1]["v"] = json!([0.0, 3.0e5, 0.0]);
+    let e = errors(&slip);
+    assert!(
+        e.iter().any(|(p, r)| p == "records[0].bodies[1].v" && r.contains("check the value and its unit")),
+        "{e:?}"
+    );
+    // The edges pass: a gram-scale bullet at 6 km/s, and a Jupiter at 60 km/s.
+    assert_eq!(
+        si(&|v| {
+            v["bodies"][1]["m"] = json!(1e-3);
+            v["bodies"][1]["r"] = json!(5e-3);
+            v["bodies"][1]["v"] = json!([-6e3, 0, 0]);
+        }),
+        vec![]
+    );
+    assert_eq!(
+        si(&|v| {
+            v["bodies"][0]["m"] = json!(1.9e27);
+            v["bodies"][0]["r"] = json!(7.1e7);
+            v["bodies"][1]["x"] = json!([7.2e7, 0, 0]);
+            v["bodies"][1]["v"] = json!([-6e4, 0, 0]);
+        }),
+        vec![]
+    );
+}

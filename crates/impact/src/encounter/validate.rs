@@ -458,6 +458,53 @@ fn resolve_units(e: &mut Errors, record: &EncounterRecord) -> Units {
     }
 }
 
+/// A physical range in SI: the smallest and largest magnitude a record may hold, and what
+/// they correspond to. Finite values outside them are not bodies a collision code can answer
+/// (1e160 m/s, 1e-300 kg): they are refused here, with their path, instead of turning into a
+/// run that fails or an answer full of infinities.
+struct Range {
+    min: f64,
+    max: f64,
+    unit: &'static str,
+    why: &'static str,
+}
+
+/// From a milligram grain to fifty Jupiter masses (beyond that, a star).
+const RANGE_MASS: Range = Range { min: 1e-6, max: 1e29, unit: "kg", why: "a milligram to 50 Jupiter masses" };
+/// From a tenth of a millimetre to the Sun's radius and beyond (1e9 m).
+const RANGE_RADIUS: Range = Range { min: 1e-4, max: 1e9, unit: "m", why: "0.1 mm to 1.4 solar radii" };
+/// Positions within about 67 000 au of the frame's origin.
+const RANGE_POSITION: Range = Range { min: 0.0, max: 1e16, unit: "m", why: "within 67 000 au of the origin" };
+/// Speeds below 1 % of the speed of light (orbital speeds stay below 1e6 m/s even at the Sun's
+/// surface).
+const RANGE_SPEED: Range = Range { min: 0.0, max: 3e6, unit: "m/s", why: "below 1 % of the speed of light" };
+/// Within three times the age of the Universe of the simulation's zero.
+const RANGE_TIME: Range = Range { min: 0.0, max: 1.3e18, unit: "s", why: "within 3 ages of the Universe" };
+
+/// Pushes an error at `rel` when `x` (≥ 0) is outside `range`.
+fn within(e: &mut Errors, rel: &str, what: &str, x: f64, range: Range) {
+    if x < range.min || x > range.max {
+        e.push(
+            rel,
+            format!(
+                "{what} is {x:e} {}, outside the physical range {:e} to {:e} {} ({}): check the value and its unit",
+                range.unit, range.min, range.max, range.unit, range.why
+            ),
+        );
+    }
+}
+
+/// The ranges of a body's SI values ([`Range`]).
+fn check_ranges(e: &mut Errors, rel: &str, b: &BodySpec) {
+    within(e, &format!("{rel}.m"), "the mass", b.m, RANGE_MASS);
+    within(e, &format!("{rel}.r"), "the radius", b.r, RANGE_RADIUS);
+    if let Some(r) = b.r_physical {
+        within(e, &format!("{rel}.r_physical"), "the physical radius", r, RANGE_RADIUS);
+    }
+    within(e, &format!("{rel}.x"), "the distance from the origin", b.x.norm(), RANGE_POSITION);
+    within(e, &format!("{rel}.v"), "the speed", b.v.norm(), RANGE_SPEED);
+}
+
 /// Validates the `index`-th record of a batch.
 pub fn validate(index: usize, record: &EncounterRecord) -> Result<ImpactSpec, Vec<FieldError>> {
     let mut e = Errors { index, prefix: format!("records[{index}]"), list: Vec::new() };
@@ -570,6 +617,15 @@ pub fn validate(index: usize, record: &EncounterRecord) -> Result<ImpactSpec, Ve
     };
 
     if let Some(bodies) = &bodies {
+        for (j, body) in bodies.iter().enumerate() {
+            if let Some(body) = body {
+                check_ranges(&mut e, &format!("bodies[{j}]"), body);
+            }
+        }
+        if let Some(t) = t_si {
+            let rel = if record.t.is_some() { "t" } else { "t_SI" };
+            within(&mut e, rel, "the time", t.abs(), RANGE_TIME);
+        }
         if let [Some(a), Some(b)] = bodies.as_slice() {
             if a.id == b.id {
                 e.push("bodies[1]", format!("has the same id as bodies[0] ({})", a.id));
