@@ -443,6 +443,7 @@ fn values_outside_the_physical_ranges_are_refused_with_their_paths() {
     refused(&|v| v["bodies"][0]["m"] = json!(1e-300), "records[0].bodies[0].m", "the mass");
     refused(&|v| v["bodies"][0]["m"] = json!(1e31), "records[0].bodies[0].m", "50 Jupiter masses");
     refused(&|v| v["bodies"][0]["r"] = json!(1e-9), "records[0].bodies[0].r", "the radius");
+    refused(&|v| v["bodies"][0]["m"] = json!(1e-15), "records[0].bodies[0].m", "dust grain");
     refused(
         &|v| v["bodies"][1]["r_physical"] = json!(1e12),
         "records[0].bodies[1].r_physical",

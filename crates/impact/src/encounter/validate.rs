@@ -469,10 +469,12 @@ struct Range {
     why: &'static str,
 }
 
-/// From a milligram grain to fifty Jupiter masses (beyond that, a star).
-const RANGE_MASS: Range = Range { min: 1e-6, max: 1e29, unit: "kg", why: "a milligram to 50 Jupiter masses" };
-/// From a tenth of a millimetre to the Sun's radius and beyond (1e9 m).
-const RANGE_RADIUS: Range = Range { min: 1e-4, max: 1e9, unit: "m", why: "0.1 mm to 1.4 solar radii" };
+/// From a 10 µm dust grain (N-body codes follow dust too) to fifty Jupiter masses (beyond
+/// that, a star).
+const RANGE_MASS: Range =
+    Range { min: 1e-12, max: 1e29, unit: "kg", why: "a 10 µm dust grain to 50 Jupiter masses" };
+/// From a micrometre to the Sun's radius and beyond (1e9 m).
+const RANGE_RADIUS: Range = Range { min: 1e-6, max: 1e9, unit: "m", why: "a micrometre to 1.4 solar radii" };
 /// Positions within about 67 000 au of the frame's origin.
 const RANGE_POSITION: Range = Range { min: 0.0, max: 1e16, unit: "m", why: "within 67 000 au of the origin" };
 /// Speeds below 1 % of the speed of light (orbital speeds stay below 1e6 m/s even at the Sun's
