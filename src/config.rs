@@ -56,7 +56,8 @@ pub struct Limits {
 pub struct QueueSettings {
     /// A running job whose lease is not renewed within this time goes back to the queue.
     pub lease: Duration,
-    /// Claims a job may have before a lost lease or a panic fails it.
+    /// Crashes (claims that ended in a lost lease or a panic) a job may have before it fails;
+    /// graceful requeues at a shutdown do not count.
     pub max_attempts: u32,
 }
 

@@ -88,6 +88,9 @@ pub struct JobView {
     pub progress: f64,
     /// Claims so far (1 for a job that ran once).
     pub attempts: i64,
+    /// Claims that ended in a graceful requeue (a server shutdown put the job back): they do
+    /// not count towards `max_attempts`, which counts crashes (`attempts − requeues`).
+    pub requeues: i64,
     pub created_at: String,
     pub started_at: Option<String>,
     pub finished_at: Option<String>,
@@ -110,6 +113,7 @@ impl From<JobRow> for JobView {
             encounter_id: r.encounter_id,
             progress: r.progress,
             attempts: r.attempts,
+            requeues: r.requeues,
             created_at: rfc3339(r.created_at),
             started_at: r.started_at.map(rfc3339),
             finished_at: r.finished_at.map(rfc3339),

@@ -63,7 +63,8 @@ pub struct ServeArgs {
     /// Seconds a running job's lease lasts without renewal [default: 15].
     #[arg(long, env = "COLLIDE_LEASE_SECONDS")]
     pub lease_seconds: Option<f64>,
-    /// Claims before a crashing (panicking or lease-losing) job fails [default: 3].
+    /// Crashes (panics or lost leases) before a job fails; graceful restarts do not count
+    /// [default: 3].
     #[arg(long, env = "COLLIDE_MAX_ATTEMPTS")]
     pub max_attempts: Option<u32>,
     /// Folder of the running jobs' checkpoints [default: the database's path + `.checkpoints`].

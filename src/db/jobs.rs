@@ -61,6 +61,7 @@ pub struct JobRow {
     pub status: String,
     pub progress: f64,
     pub attempts: i64,
+    pub requeues: i64,
     pub error: Option<String>,
     pub created_at: i64,
     pub started_at: Option<i64>,
@@ -75,7 +76,7 @@ impl JobRow {
 }
 
 const COLUMNS: &str =
-    "seq, id, batch_id, encounter_id, status, progress, attempts, error, created_at, started_at, finished_at, updated_at";
+    "seq, id, batch_id, encounter_id, status, progress, attempts, requeues, error, created_at, started_at, finished_at, updated_at";
 
 /// A job a worker has claimed: its input, and the attempt its writes must carry.
 #[derive(Clone, Debug, sqlx::FromRow)]
@@ -263,10 +264,10 @@ pub async fn attempt_lost(
     let now = now_ms();
     let status: Option<String> = sqlx::query_scalar(
         "UPDATE jobs SET
-             status = CASE WHEN attempts >= ?1 THEN 'failed' ELSE 'queued' END,
-             error = CASE WHEN attempts >= ?1 THEN ?2 ELSE NULL END,
-             finished_at = CASE WHEN attempts >= ?1 THEN ?3 ELSE NULL END,
-             progress = CASE WHEN attempts >= ?1 THEN progress ELSE 0 END,
+             status = CASE WHEN attempts - requeues >= ?1 THEN 'failed' ELSE 'queued' END,
+             error = CASE WHEN attempts - requeues >= ?1 THEN ?2 ELSE NULL END,
+             finished_at = CASE WHEN attempts - requeues >= ?1 THEN ?3 ELSE NULL END,
+             progress = CASE WHEN attempts - requeues >= ?1 THEN progress ELSE 0 END,
              lease_expires_at = NULL, updated_at = ?3
          WHERE id = ?4 AND attempts = ?5 AND status = 'running'
          RETURNING status",
@@ -281,10 +282,12 @@ pub async fn attempt_lost(
     Ok(status.as_deref().and_then(JobStatus::parse))
 }
 
-/// Puts a running job back in the queue (a graceful shutdown); false when the claim is stale.
+/// Puts a running job back in the queue (a graceful shutdown), counting the requeue so that
+/// the claim does not count as a crash; false when the claim is stale.
 pub async fn requeue(pool: &SqlitePool, l: &Lease) -> sqlx::Result<bool> {
     let r = sqlx::query(
-        "UPDATE jobs SET status = 'queued', progress = 0, lease_expires_at = NULL, updated_at = ?
+        "UPDATE jobs SET status = 'queued', progress = 0, lease_expires_at = NULL, requeues = requeues + 1,
+             updated_at = ?
          WHERE id = ? AND attempts = ? AND status = 'running'",
     )
     .bind(now_ms())
@@ -304,12 +307,12 @@ pub async fn requeue_expired(
     let now = now_ms();
     sqlx::query_as(
         "UPDATE jobs SET
-             status = CASE WHEN attempts >= ?1 THEN 'failed' ELSE 'queued' END,
-             error = CASE WHEN attempts >= ?1
-                 THEN 'the worker stopped renewing its lease in each of ' || attempts || ' attempts (it died or stalled)'
+             status = CASE WHEN attempts - requeues >= ?1 THEN 'failed' ELSE 'queued' END,
+             error = CASE WHEN attempts - requeues >= ?1
+                 THEN 'the worker stopped renewing its lease in each of ' || (attempts - requeues) || ' attempts (it died or stalled)'
                  ELSE NULL END,
-             finished_at = CASE WHEN attempts >= ?1 THEN ?2 ELSE NULL END,
-             progress = CASE WHEN attempts >= ?1 THEN progress ELSE 0 END,
+             finished_at = CASE WHEN attempts - requeues >= ?1 THEN ?2 ELSE NULL END,
+             progress = CASE WHEN attempts - requeues >= ?1 THEN progress ELSE 0 END,
              lease_expires_at = NULL, updated_at = ?2
          WHERE status = 'running' AND lease_expires_at < ?2
          RETURNING id, status, attempts",

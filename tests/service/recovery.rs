@@ -127,3 +127,38 @@ async fn sigterm_puts_running_jobs_back_in_the_queue_and_they_finish_after_a_res
     assert_eq!(job(&c, &server, &ids[0]).await["attempts"], 2, "run once before, once after");
     assert_eq!(job(&c, &server, &ids[1]).await["attempts"], 1);
 }
+
+/// Graceful restarts do not use up a job's crash allowance: with `--max-attempts 3`, two
+/// SIGTERMs and one SIGKILL (four claims, one crash) leave the job done, not failed, and the
+/// job says how many of its claims were requeues.
+#[tokio::test]
+async fn two_sigterms_and_a_sigkill_leave_a_healthy_job_done() {
+    let dir = scratch();
+    let db = db_path(&dir);
+    let args = ["--workers", "1", "--threads-per-job", "1", "--lease-seconds", "1", "--max-attempts", "3"];
+    let mut server = Server::start(&db, &args);
+    let c = client();
+    let (_, created) =
+        post_batch(&c, &server, &json!({"encounters": [record(0)], "run": {"particles": 2500}})).await;
+    let id = job_ids(&created).remove(0);
+    for round in 0..3 {
+        wait_for(Duration::from_secs(20), "the job running", || async {
+            (status_of(&c, &server, &id).await == "running").then_some(())
+        })
+        .await;
+        if round < 2 {
+            assert!(server.terminate(Duration::from_secs(10)).success(), "a graceful exit");
+        } else {
+            server.kill();
+        }
+        server = Server::start(&db, &args);
+    }
+    let done = wait_for(Duration::from_secs(40), "the job final", || async {
+        let j = job(&c, &server, &id).await;
+        (j["status"] != "running" && j["status"] != "queued").then_some(j)
+    })
+    .await;
+    assert_eq!(done["status"], "done", "{done}");
+    assert_eq!(done["attempts"], 4, "{done}");
+    assert_eq!(done["requeues"], 2, "{done}");
+}
