@@ -23,12 +23,14 @@ pub async fn require_token(State(state): State<AppState>, req: Request, next: Ne
     if !matches!(*req.method(), Method::POST | Method::DELETE) {
         return next.run(req).await;
     }
+    // The scheme is case-insensitive (RFC 9110, 11.1): `bearer` is `Bearer`.
     let given = req
         .headers()
         .get(header::AUTHORIZATION)
         .and_then(|v| v.to_str().ok())
-        .and_then(|v| v.strip_prefix("Bearer "))
-        .map(str::trim);
+        .and_then(|v| v.trim_start().split_once(' '))
+        .filter(|(scheme, _)| scheme.eq_ignore_ascii_case("bearer"))
+        .map(|(_, token)| token.trim());
     match given {
         Some(token) if token_matches(token, expected) => next.run(req).await,
         _ => ApiError::Unauthorized.into_response(),

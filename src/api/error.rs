@@ -104,6 +104,10 @@ impl IntoResponse for ApiError {
         let detail = self.to_string();
         let retry = matches!(self, ApiError::QueueFull { .. });
         let unauthorized = matches!(self, ApiError::Unauthorized);
+        // A 401 or 413 answers before the request's body has been read: the connection cannot
+        // carry another request after it, so the response says it closes (hyper then closes
+        // it once the response is written) instead of leaving the client to find out.
+        let closes = matches!(self, ApiError::Unauthorized | ApiError::TooLarge(_));
         let errors = match self {
             ApiError::InvalidRecords(errors) => Some(errors),
             _ => None,
@@ -114,6 +118,9 @@ impl IntoResponse for ApiError {
         }
         if unauthorized {
             response.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));
+        }
+        if closes {
+            response.headers_mut().insert(header::CONNECTION, HeaderValue::from_static("close"));
         }
         response
     }
