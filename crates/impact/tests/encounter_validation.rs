@@ -482,3 +482,59 @@ fn values_outside_the_physical_ranges_are_refused_with_their_paths() {
         vec![]
     );
 }
+
+/// The duplicate search keyed by pair and time finds what comparing every record with every
+/// earlier first record finds, on a batch built to defeat a naive key: one pair at many
+/// times (some equal within the tolerance, some swapped), another pair, and records without
+/// a time.
+#[test]
+fn duplicates_match_the_all_pairs_search_on_a_crafted_batch() {
+    let mut records = Vec::new();
+    for k in 0..400 {
+        let t = 1.0e3 + (k / 3) as f64; // three records per time
+        let mut r = base();
+        r["t"] = json!(t * (1.0 + if k % 3 == 1 { 1e-13 } else { 0.0 }));
+        if k % 3 == 2 {
+            let bodies = r["bodies"].as_array().unwrap().clone();
+            r["bodies"] = json!([bodies[1], bodies[0]]);
+        }
+        if k % 7 == 0 {
+            r["bodies"][0]["name"] = json!("c");
+        }
+        if k % 50 == 0 {
+            r.as_object_mut().unwrap().remove("t");
+        }
+        records.push(r);
+    }
+    let batch = parse_batch(&serde_json::to_string(&records).unwrap()).unwrap();
+    let specs: Vec<_> = batch.records.iter().map(|r| r.as_ref().unwrap()).collect();
+    // The reference: each record against every earlier record that is not itself a duplicate.
+    let mut expected: Vec<Duplicate> = Vec::new();
+    for (j, b) in specs.iter().enumerate() {
+        let first = specs[..j].iter().find_map(|a| {
+            let same_t = match (a.t_si, b.t_si) {
+                (None, None) => true,
+                (Some(x), Some(y)) => (x - y).abs() <= 1e-12 * x.abs().max(y.abs()),
+                _ => false,
+            };
+            if expected.iter().any(|d| d.index == a.index) || !same_t {
+                return None;
+            }
+            let ([a0, a1], [b0, b1]) =
+                ([&a.bodies[0].id, &a.bodies[1].id], [&b.bodies[0].id, &b.bodies[1].id]);
+            if a0 == b0 && a1 == b1 {
+                Some((a.index, false))
+            } else if a0 == b1 && a1 == b0 {
+                Some((a.index, true))
+            } else {
+                None
+            }
+        });
+        if let Some((duplicate_of, swapped)) = first {
+            expected.push(Duplicate { index: b.index, duplicate_of, swapped });
+        }
+    }
+    assert!(expected.len() > 200, "the batch is mostly duplicates ({})", expected.len());
+    assert!(expected.iter().any(|d| d.swapped) && expected.iter().any(|d| !d.swapped));
+    assert_eq!(batch.duplicates, expected);
+}

@@ -171,26 +171,51 @@ fn same_time(a: Option<f64>, b: Option<f64>) -> bool {
 /// The records that repeat an earlier one: the same body pair, in either order, at the same
 /// time (both without a time counts as the same time: nothing tells them apart). Each
 /// duplicate points at the first record of its kind.
+///
+/// In O(n log n): the first records are kept per unordered pair, by time, and a record is
+/// compared only with those of its pair whose time is within the tolerance of its own, so a
+/// crafted batch of one pair at ten thousand times costs no more than ten thousand pairs.
 pub fn find_duplicates<'a>(specs: impl Iterator<Item = &'a ImpactSpec>) -> Vec<Duplicate> {
-    let specs: Vec<&ImpactSpec> = specs.collect();
+    use std::collections::{BTreeMap, HashMap};
+    /// A key that orders finite f64 as the numbers do.
+    fn ordered(t: f64) -> i64 {
+        let b = t.to_bits() as i64;
+        b ^ ((((b >> 63) as u64) >> 1) as i64)
+    }
+    /// The first records of one pair: (index, written order a→b equals the pair's order).
+    #[derive(Default)]
+    struct Firsts {
+        untimed: Option<(usize, bool)>,
+        timed: BTreeMap<i64, Vec<(usize, f64, bool)>>,
+    }
+    let mut pairs: HashMap<(&BodyId, &BodyId), Firsts> = HashMap::new();
     let mut out = Vec::new();
-    for (j, b) in specs.iter().enumerate() {
-        let first = specs[..j].iter().find_map(|a| {
-            if out.iter().any(|d: &Duplicate| d.index == a.index) || !same_time(a.t_si, b.t_si) {
-                return None;
+    for spec in specs {
+        let [x, y] = [&spec.bodies[0].id, &spec.bodies[1].id];
+        let forward = x <= y;
+        let key = if forward { (x, y) } else { (y, x) };
+        let firsts = pairs.entry(key).or_default();
+        let found = match spec.t_si {
+            None => firsts.untimed,
+            Some(t) => {
+                let w = 2.0 * SAME_TIME_TOLERANCE * t.abs();
+                firsts
+                    .timed
+                    .range(ordered(t - w)..=ordered(t + w))
+                    .flat_map(|(_, list)| list.iter())
+                    .filter(|(_, ta, _)| same_time(Some(*ta), Some(t)))
+                    .min_by_key(|(i, _, _)| *i)
+                    .map(|&(i, _, f)| (i, f))
             }
-            let [a0, a1] = [&a.bodies[0].id, &a.bodies[1].id];
-            let [b0, b1] = [&b.bodies[0].id, &b.bodies[1].id];
-            if a0 == b0 && a1 == b1 {
-                Some((a.index, false))
-            } else if a0 == b1 && a1 == b0 {
-                Some((a.index, true))
-            } else {
-                None
+        };
+        match found {
+            Some((duplicate_of, first_forward)) => {
+                out.push(Duplicate { index: spec.index, duplicate_of, swapped: first_forward != forward })
             }
-        });
-        if let Some((duplicate_of, swapped)) = first {
-            out.push(Duplicate { index: b.index, duplicate_of, swapped });
+            None => match spec.t_si {
+                None => firsts.untimed = Some((spec.index, forward)),
+                Some(t) => firsts.timed.entry(ordered(t)).or_default().push((spec.index, t, forward)),
+            },
         }
     }
     out
