@@ -133,9 +133,10 @@ fn check_run(
             run.particles
         )));
     }
-    if !(run.end_time_factor.is_finite() && run.end_time_factor > 0.0) {
+    let most = impact::coupling::MAX_END_TIME_FACTOR;
+    if !(run.end_time_factor.is_finite() && run.end_time_factor > 0.0 && run.end_time_factor <= most) {
         return Err(ApiError::InvalidBody(format!(
-            "/run/end_time_factor: must be positive and finite (got {})",
+            "/run/end_time_factor: must be positive and at most {most} collision times (got {})",
             run.end_time_factor
         )));
     }

@@ -49,6 +49,18 @@ async fn an_invalid_record_rejects_the_whole_batch_and_stores_nothing() {
         error_of(c.post(server.url("/v1/batches")).json(&particles).send().await.unwrap()).await;
     assert_eq!((status, e["error"].as_str().unwrap()), (422, "invalid_body"));
     assert!(e["detail"].as_str().unwrap().contains("/run/particles"));
+    for factor in [1e12, 0.0, 100.5] {
+        let long = json!({"encounters": [record(0)], "run": {"end_time_factor": factor}});
+        let (status, e) = error_of(c.post(server.url("/v1/batches")).json(&long).send().await.unwrap()).await;
+        assert_eq!((status, e["error"].as_str().unwrap()), (422, "invalid_body"), "{factor}");
+        assert!(
+            e["detail"]
+                .as_str()
+                .unwrap()
+                .starts_with("/run/end_time_factor: must be positive and at most 100"),
+            "{e}"
+        );
+    }
     assert_eq!(row_counts(&db).await, before, "nothing stored");
 }
 

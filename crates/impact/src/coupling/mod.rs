@@ -81,6 +81,11 @@ impl Default for CouplingOptions {
     }
 }
 
+/// The longest run, in collision times (R_t + R_p)/v_imp: a hundred is hours to days of
+/// simulated time for planetesimals, long after the largest remnant has settled (the default
+/// is 5); beyond it a run would only tie up a worker.
+pub const MAX_END_TIME_FACTOR: f64 = 100.0;
+
 impl CouplingOptions {
     /// Refuses options no run can honour.
     pub fn validate(&self) -> Result<(), CouplingError> {
@@ -106,10 +111,16 @@ impl CouplingOptions {
                 format!("must not exceed {} (got {})", self.max_particles, self.particles),
             );
         }
-        if !(self.end_time_factor.is_finite() && self.end_time_factor > 0.0) {
+        if !(self.end_time_factor.is_finite()
+            && self.end_time_factor > 0.0
+            && self.end_time_factor <= MAX_END_TIME_FACTOR)
+        {
             return bad(
                 "end_time_factor",
-                format!("must be positive and finite (got {})", self.end_time_factor),
+                format!(
+                    "must be positive and at most {MAX_END_TIME_FACTOR} collision times (got {})",
+                    self.end_time_factor
+                ),
             );
         }
         Ok(())
