@@ -9,7 +9,7 @@ use crate::telemetry::Metrics;
 use crate::worker::cancel::Controls;
 use crate::worker::runner::JobRunner;
 use crate::worker::{WorkerContext, Workers};
-use std::future::Future;
+use std::future::{Future, IntoFuture};
 use std::net::SocketAddr;
 use std::sync::Arc;
 use tokio::net::TcpListener;
@@ -19,6 +19,10 @@ pub struct Application {
     listener: TcpListener,
     state: AppState,
 }
+
+/// How long a shutdown waits for open connections to finish their requests before it closes
+/// them and stops the workers (which save their runs' state and requeue them).
+pub const SHUTDOWN_GRACE: std::time::Duration = std::time::Duration::from_secs(10);
 
 impl Application {
     pub async fn build(settings: Settings, runner: Arc<dyn JobRunner>) -> anyhow::Result<Self> {
@@ -42,8 +46,9 @@ impl Application {
         self.listener.local_addr()
     }
 
-    /// Serves and works until `shutdown` resolves; then lets requests in flight finish, stops
-    /// the runs (they go back to the queue) and closes the database.
+    /// Serves and works until `shutdown` resolves; then stops the runs (they go back to the
+    /// queue) while requests in flight finish (for at most [`SHUTDOWN_GRACE`]), and closes the
+    /// database.
     pub async fn run(self, shutdown: impl Future<Output = ()> + Send + 'static) -> anyhow::Result<()> {
         let s = &self.state.settings;
         let ctx = Arc::new(WorkerContext {
@@ -65,9 +70,51 @@ impl Application {
             "listening"
         );
         let pool = self.state.pool.clone();
-        axum::serve(self.listener, api::router(self.state)).with_graceful_shutdown(shutdown).await?;
+        // At the signal the workers stop their runs (each saves its state and goes back to the
+        // queue) while the HTTP server drains; the drain lasts at most SHUTDOWN_GRACE, so a
+        // client holding a half-sent request or an idle keep-alive connection cannot keep the
+        // server from stopping: after it the remaining connections are dropped.
+        let (signal, signalled) = tokio::sync::watch::channel(false);
+        tokio::spawn(async move {
+            shutdown.await;
+            let _ = signal.send(true);
+        });
+        let mut drain_on = signalled.clone();
+        let server = axum::serve(self.listener, api::router(self.state))
+            .with_graceful_shutdown(async move {
+                let _ = drain_on.wait_for(|s| *s).await;
+            })
+            .into_future();
+        tokio::pin!(server);
+        let mut stop_on = signalled;
+        let early = tokio::select! {
+            served = &mut server => Some(served),
+            _ = stop_on.wait_for(|s| *s) => None,
+        };
         tracing::info!("shutting down: requeueing running jobs");
-        workers.shutdown().await;
+        let served = match early {
+            Some(served) => {
+                workers.shutdown().await;
+                served
+            }
+            None => {
+                let drain = async {
+                    tokio::select! {
+                        served = &mut server => served,
+                        () = tokio::time::sleep(SHUTDOWN_GRACE) => {
+                            tracing::warn!(
+                                grace_seconds = SHUTDOWN_GRACE.as_secs(),
+                                "connections still open at the end of the shutdown grace: closing them"
+                            );
+                            Ok(())
+                        }
+                    }
+                };
+                let (served, ()) = tokio::join!(drain, workers.shutdown());
+                served
+            }
+        };
+        served?;
         pool.close().await;
         tracing::info!("stopped");
         Ok(())

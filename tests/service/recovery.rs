@@ -162,3 +162,42 @@ async fn two_sigterms_and_a_sigkill_leave_a_healthy_job_done() {
     assert_eq!(done["attempts"], 4, "{done}");
     assert_eq!(done["requeues"], 2, "{done}");
 }
+
+/// SIGTERM with a client holding a half-sent request (a whole head, part of the body): the
+/// workers stop at once, the server drains for its grace
+/// (`startup::SHUTDOWN_GRACE`), then closes the connection, requeues its running job and
+/// exits cleanly; the job finishes after a restart.
+#[tokio::test]
+async fn sigterm_with_a_half_open_connection_exits_within_the_grace() {
+    use std::io::Write;
+    let dir = scratch();
+    let db = db_path(&dir);
+    let args = ["--workers", "1", "--threads-per-job", "1", "--lease-seconds", "60"];
+    let mut server = Server::start(&db, &args);
+    let c = client();
+    let (_, created) =
+        post_batch(&c, &server, &json!({"encounters": [record(0)], "run": {"particles": 3000}})).await;
+    let id = job_ids(&created).remove(0);
+    wait_for(Duration::from_secs(10), "the job running", || async {
+        (status_of(&c, &server, &id).await == "running").then_some(())
+    })
+    .await;
+    let mut half = std::net::TcpStream::connect(server.base.trim_start_matches("http://")).unwrap();
+    // The head complete, the body not: the request is in flight, its handler waiting for it.
+    half.write_all(b"POST /v1/batches HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 1000\r\n\r\n{\"enc").unwrap();
+    let stopped = Instant::now();
+    let grace = collide::startup::SHUTDOWN_GRACE;
+    let status = server.terminate(grace + Duration::from_secs(10));
+    assert!(status.success(), "a clean exit: {status:?}");
+    let took = stopped.elapsed();
+    println!("SIGTERM with a half-open connection: exited after {:.1} s", took.as_secs_f64());
+    assert!(took >= grace - Duration::from_millis(500), "the request in flight had its grace: {took:?}");
+    drop(half);
+    let server = Server::start(&db, &args);
+    let j = wait_for(Duration::from_secs(30), "the job done after the restart", || async {
+        let j = job(&c, &server, &id).await;
+        (j["status"] == "done").then_some(j)
+    })
+    .await;
+    assert_eq!(j["requeues"], 1, "the shutdown requeued it: {j}");
+}
