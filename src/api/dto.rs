@@ -180,7 +180,12 @@ pub struct StatisticsQuery {
 
 #[derive(Debug, Serialize, ToSchema)]
 pub struct Health {
+    /// `ok`, or `degraded` when the store does not take writes (then the answer is 503).
     pub status: &'static str,
+    /// Whether a write to the store succeeds now (a probe, rolled back).
+    pub writable: bool,
+    /// Why not, when it does not.
+    pub write_error: Option<String>,
     /// The server's own connection settings, read back from SQLite.
     pub database: crate::db::Pragmas,
 }

@@ -46,13 +46,33 @@ pub enum ApiError {
     InvalidRecords(Vec<RecordError>),
     #[error("the queue holds {queued} jobs and takes at most {limit}; retry later")]
     QueueFull { queued: i64, limit: usize },
+    /// The store refused a write (nothing of the request was stored).
+    #[error("{0}")]
+    Storage(crate::db::StorageFault),
     #[error("internal error")]
     Internal(#[from] anyhow::Error),
 }
 
 impl From<sqlx::Error> for ApiError {
     fn from(e: sqlx::Error) -> Self {
-        ApiError::Internal(e.into())
+        match crate::db::StorageFault::of(&e) {
+            Some(fault) => {
+                tracing::error!(error = %e, "the store refused a write");
+                ApiError::Storage(fault)
+            }
+            None => ApiError::Internal(e.into()),
+        }
+    }
+}
+
+impl std::fmt::Display for crate::db::StorageFault {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            crate::db::StorageFault::Full => "the server's disk is full: nothing was stored; retry later",
+            crate::db::StorageFault::ReadOnly => {
+                "the server's database cannot be written: nothing was stored"
+            }
+        })
     }
 }
 
@@ -71,6 +91,8 @@ impl ApiError {
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::InvalidBody(_) | ApiError::InvalidRecords(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::QueueFull { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::Storage(crate::db::StorageFault::Full) => StatusCode::INSUFFICIENT_STORAGE,
+            ApiError::Storage(crate::db::StorageFault::ReadOnly) => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
         }
     }
@@ -89,6 +111,8 @@ impl ApiError {
             ApiError::InvalidBody(_) => "invalid_body",
             ApiError::InvalidRecords(_) => "invalid_records",
             ApiError::QueueFull { .. } => "queue_full",
+            ApiError::Storage(crate::db::StorageFault::Full) => "storage_full",
+            ApiError::Storage(crate::db::StorageFault::ReadOnly) => "storage_read_only",
             ApiError::Internal(_) => "internal",
         }
     }

@@ -445,10 +445,17 @@ pub async fn statistics(
     Ok(Json(stats))
 }
 
-/// Liveness: the database answers, with its connection settings.
-#[utoipa::path(get, path = "/healthz", tag = "operations", responses((status = 200, body = Health)))]
-pub async fn healthz(State(state): State<AppState>) -> Result<Json<Health>, ApiError> {
-    Ok(Json(Health { status: "ok", database: crate::db::pragmas(&state.pool).await? }))
+/// Liveness and readiness: the database answers (with its connection settings) and takes
+/// writes; 503 with `writable: false` when it does not (a full disk, a read-only file).
+#[utoipa::path(get, path = "/healthz", tag = "operations",
+    responses((status = 200, body = Health), (status = 503, description = "The store takes no writes", body = Health)))]
+pub async fn healthz(State(state): State<AppState>) -> Result<Response, ApiError> {
+    let database = crate::db::pragmas(&state.pool).await?;
+    let write_error = crate::db::writable(&state.pool).await.err();
+    let writable = write_error.is_none();
+    let health = Health { status: if writable { "ok" } else { "degraded" }, writable, write_error, database };
+    let status = if writable { StatusCode::OK } else { StatusCode::SERVICE_UNAVAILABLE };
+    Ok((status, Json(health)).into_response())
 }
 
 /// Prometheus text: queue depth, running, done, failed, job durations.

@@ -26,8 +26,58 @@ pub async fn open(path: &Path) -> anyhow::Result<SqlitePool> {
         .foreign_keys(true)
         .busy_timeout(BUSY_TIMEOUT);
     let pool = SqlitePoolOptions::new().max_connections(8).connect_with(options).await?;
+    check_integrity(&pool, path).await?;
     sqlx::migrate!("./migrations").run(&pool).await?;
     Ok(pool)
+}
+
+/// `PRAGMA quick_check` at start-up: a database with corrupt pages is refused, with SQLite's
+/// first complaint, instead of serving (and answering `/healthz` ok) until a query trips on
+/// it. It reads every page once: a second or so per GB.
+async fn check_integrity(pool: &SqlitePool, path: &Path) -> anyhow::Result<()> {
+    let lines: Vec<String> = sqlx::query_scalar("PRAGMA quick_check")
+        .fetch_all(pool)
+        .await
+        .map_err(|e| anyhow::anyhow!("database {}: {e}", path.display()))?;
+    if lines.len() == 1 && lines[0] == "ok" {
+        return Ok(());
+    }
+    anyhow::bail!(
+        "database {} is corrupt (PRAGMA quick_check: {}); restore it from a backup or move it away",
+        path.display(),
+        lines.first().map_or("no answer", String::as_str)
+    )
+}
+
+/// Whether the store takes writes now: a write to a scratch table, rolled back (a read-only
+/// file, a full disk or a lost directory fail it). For `/healthz`.
+pub async fn writable(pool: &SqlitePool) -> Result<(), String> {
+    let attempt = async {
+        let mut tx = pool.begin().await?;
+        sqlx::query("CREATE TABLE IF NOT EXISTS main.health_probe (x INTEGER)").execute(&mut *tx).await?;
+        sqlx::query("INSERT INTO main.health_probe (x) VALUES (1)").execute(&mut *tx).await?;
+        tx.rollback().await
+    };
+    attempt.await.map_err(|e: sqlx::Error| e.to_string())
+}
+
+/// What a failed write says about the storage, from SQLite's result code: the disk is full
+/// (SQLITE_FULL), or the database cannot be written (SQLITE_READONLY and its extended codes).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StorageFault {
+    Full,
+    ReadOnly,
+}
+
+impl StorageFault {
+    pub fn of(e: &sqlx::Error) -> Option<Self> {
+        let code: i64 = e.as_database_error()?.code()?.parse().ok()?;
+        match code & 0xff {
+            13 => Some(StorageFault::Full),
+            8 => Some(StorageFault::ReadOnly),
+            _ => None,
+        }
+    }
 }
 
 /// A write transaction that takes the write lock at once (`BEGIN IMMEDIATE`), so a

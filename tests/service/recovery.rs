@@ -185,6 +185,8 @@ async fn sigterm_with_a_half_open_connection_exits_within_the_grace() {
     let mut half = std::net::TcpStream::connect(server.base.trim_start_matches("http://")).unwrap();
     // The head complete, the body not: the request is in flight, its handler waiting for it.
     half.write_all(b"POST /v1/batches HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\nContent-Length: 1000\r\n\r\n{\"enc").unwrap();
+    // Time for the server to read the head, so that the request is in flight at the signal.
+    std::thread::sleep(Duration::from_millis(300));
     let stopped = Instant::now();
     let grace = collide::startup::SHUTDOWN_GRACE;
     let status = server.terminate(grace + Duration::from_secs(10));

@@ -42,3 +42,31 @@ async fn the_environment_and_a_config_file_configure_the_server() {
     assert_eq!(r.status(), 413, "the file's limit of one encounter applies");
     assert!(db.exists(), "the database is where COLLIDE_DB says");
 }
+
+/// A database with corrupt pages is refused at start-up with SQLite's complaint, instead of
+/// serving and answering `/healthz` ok; a sound one answers `/healthz` writable.
+#[tokio::test]
+async fn a_corrupt_database_is_refused_at_start_and_a_sound_one_reports_it_takes_writes() {
+    let dir = scratch();
+    let db = db_path(&dir);
+    let mut server = Server::start(&db, &[]);
+    let c = client();
+    let body = serde_json::json!({"encounters": (0..40).map(record).collect::<Vec<_>>(), "run": {"model": "scaling-law"}});
+    assert_eq!(post_batch(&c, &server, &body).await.0, 202);
+    let health = get_json(&c, &server.url("/healthz")).await;
+    assert_eq!(
+        (health["status"].as_str(), health["writable"].as_bool()),
+        (Some("ok"), Some(true)),
+        "{health}"
+    );
+    assert!(server.terminate(std::time::Duration::from_secs(10)).success());
+    // Overwrite the middle of the file (past the header page) with garbage.
+    let mut bytes = std::fs::read(&db).unwrap();
+    assert!(bytes.len() > 4 * 4096, "the database has several pages ({} bytes)", bytes.len());
+    for b in &mut bytes[2 * 4096..3 * 4096] {
+        *b = 0xA5;
+    }
+    std::fs::write(&db, &bytes).unwrap();
+    let err = refused(&["--bind", "127.0.0.1:0", "--db", db.to_str().unwrap()]);
+    assert!(err.contains("is corrupt (PRAGMA quick_check:"), "{err}");
+}
