@@ -18,6 +18,8 @@ use tokio::sync::Notify;
 pub struct Application {
     listener: TcpListener,
     state: AppState,
+    /// The workers' own connections (`db::open_for_workers`).
+    worker_pool: sqlx::SqlitePool,
 }
 
 /// How long a shutdown waits for open connections to finish their requests before it closes
@@ -31,6 +33,7 @@ impl Application {
         let pragmas = crate::db::pragmas(&pool).await?;
         tracing::info!(db = %settings.db.display(), ?pragmas, "database open");
         crate::worker::checkpoints::prepare(&pool, &settings.checkpoints.dir).await?;
+        let worker_pool = crate::db::open_for_workers(&settings.db, settings.workers).await?;
         let state = AppState {
             pool,
             runner,
@@ -38,8 +41,10 @@ impl Application {
             metrics: Arc::new(Metrics::default()),
             settings: Arc::new(settings),
             wake: Arc::new(Notify::new()),
+            admission: Arc::new(tokio::sync::Semaphore::new(api::MAX_CONCURRENT_REQUESTS)),
+            statistics_admission: Arc::new(tokio::sync::Semaphore::new(api::MAX_CONCURRENT_STATISTICS)),
         };
-        Ok(Self { listener, state })
+        Ok(Self { listener, state, worker_pool })
     }
 
     pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
@@ -52,7 +57,7 @@ impl Application {
     pub async fn run(self, shutdown: impl Future<Output = ()> + Send + 'static) -> anyhow::Result<()> {
         let s = &self.state.settings;
         let ctx = Arc::new(WorkerContext {
-            pool: self.state.pool.clone(),
+            pool: self.worker_pool.clone(),
             runner: self.state.runner.clone(),
             controls: self.state.controls.clone(),
             metrics: self.state.metrics.clone(),
@@ -116,6 +121,7 @@ impl Application {
         };
         served?;
         pool.close().await;
+        self.worker_pool.close().await;
         tracing::info!("stopped");
         Ok(())
     }

@@ -46,6 +46,8 @@ pub enum ApiError {
     InvalidRecords(Vec<RecordError>),
     #[error("the queue holds {queued} jobs and takes at most {limit}; retry later")]
     QueueFull { queued: i64, limit: usize },
+    #[error("the server is answering as many requests as it takes; retry in a second")]
+    Overloaded,
     /// The store refused a write (nothing of the request was stored).
     #[error("{0}")]
     Storage(crate::db::StorageFault),
@@ -55,6 +57,9 @@ pub enum ApiError {
 
 impl From<sqlx::Error> for ApiError {
     fn from(e: sqlx::Error) -> Self {
+        if matches!(e, sqlx::Error::PoolTimedOut) {
+            return ApiError::Overloaded;
+        }
         match crate::db::StorageFault::of(&e) {
             Some(fault) => {
                 tracing::error!(error = %e, "the store refused a write");
@@ -90,7 +95,7 @@ impl ApiError {
             ApiError::TooLarge(_) => StatusCode::PAYLOAD_TOO_LARGE,
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::InvalidBody(_) | ApiError::InvalidRecords(_) => StatusCode::UNPROCESSABLE_ENTITY,
-            ApiError::QueueFull { .. } => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::QueueFull { .. } | ApiError::Overloaded => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Storage(crate::db::StorageFault::Full) => StatusCode::INSUFFICIENT_STORAGE,
             ApiError::Storage(crate::db::StorageFault::ReadOnly) => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
@@ -111,6 +116,7 @@ impl ApiError {
             ApiError::InvalidBody(_) => "invalid_body",
             ApiError::InvalidRecords(_) => "invalid_records",
             ApiError::QueueFull { .. } => "queue_full",
+            ApiError::Overloaded => "overloaded",
             ApiError::Storage(crate::db::StorageFault::Full) => "storage_full",
             ApiError::Storage(crate::db::StorageFault::ReadOnly) => "storage_read_only",
             ApiError::Internal(_) => "internal",
@@ -126,7 +132,11 @@ impl IntoResponse for ApiError {
         let status = self.status();
         let code = self.code();
         let detail = self.to_string();
-        let retry = matches!(self, ApiError::QueueFull { .. });
+        let retry = match &self {
+            ApiError::QueueFull { .. } => Some(RETRY_AFTER_SECONDS),
+            ApiError::Overloaded => Some(1),
+            _ => None,
+        };
         let unauthorized = matches!(self, ApiError::Unauthorized);
         // A 401 or 413 answers before the request's body has been read: the connection cannot
         // carry another request after it, so the response says it closes (hyper then closes
@@ -137,8 +147,8 @@ impl IntoResponse for ApiError {
             _ => None,
         };
         let mut response = (status, Json(ErrorBody { error: code, detail, errors })).into_response();
-        if retry {
-            response.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(RETRY_AFTER_SECONDS));
+        if let Some(seconds) = retry {
+            response.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(seconds));
         }
         if unauthorized {
             response.headers_mut().insert(header::WWW_AUTHENTICATE, HeaderValue::from_static("Bearer"));

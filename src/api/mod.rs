@@ -34,6 +34,38 @@ pub struct AppState {
     pub settings: Arc<Settings>,
     /// Wakes idle workers when a batch queues jobs.
     pub wake: Arc<Notify>,
+    /// Requests being answered, at most [`MAX_CONCURRENT_REQUESTS`]: beyond, 503 at once.
+    pub admission: Arc<tokio::sync::Semaphore>,
+    /// Statistics being computed, at most [`MAX_CONCURRENT_STATISTICS`].
+    pub statistics_admission: Arc<tokio::sync::Semaphore>,
+}
+
+/// Requests answered at once. A job lookup holds a connection for well under a millisecond,
+/// so hundreds can wait their turn; beyond this many the server sheds with 503 `overloaded`
+/// and Retry-After instead of queueing without end (it stays below the usual 1024-file limit).
+pub const MAX_CONCURRENT_REQUESTS: usize = 512;
+
+/// Statistics computed at once: half the API's connections, since one reads every summary in
+/// scope and can hold its connection for seconds; the other half stays free for the cheap
+/// requests, and the workers have their own pool.
+pub const MAX_CONCURRENT_STATISTICS: usize = crate::db::API_CONNECTIONS as usize / 2;
+
+/// Admits a request when fewer than [`MAX_CONCURRENT_REQUESTS`] are being answered, else
+/// answers 503 `overloaded` without touching the database.
+async fn admit(
+    axum::extract::State(state): axum::extract::State<AppState>,
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    use axum::response::IntoResponse;
+    match state.admission.clone().try_acquire_owned() {
+        Ok(permit) => {
+            let response = next.run(req).await;
+            drop(permit);
+            response
+        }
+        Err(_) => error::ApiError::Overloaded.into_response(),
+    }
 }
 
 /// The router with its error fallbacks, body limit, token check and request log.
@@ -57,6 +89,7 @@ pub fn router(state: AppState) -> Router {
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(DefaultBodyLimit::max(limit))
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token))
+        .layer(axum::middleware::from_fn_with_state(state.clone(), admit))
         .layer(axum::middleware::from_fn(crate::telemetry::log_request))
         .with_state(state)
 }

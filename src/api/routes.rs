@@ -417,11 +417,15 @@ pub async fn evaluate(
 
 /// Aggregated outcomes, water retention, M_lr/M_tot against LS12, fragments.
 #[utoipa::path(get, path = "/v1/statistics", tag = "statistics", params(StatisticsQuery),
-    responses((status = 200, body = Statistics), (status = 400, body = ErrorBody)))]
+    responses((status = 200, body = Statistics), (status = 400, body = ErrorBody),
+        (status = 503, description = "Too many statistics being computed (see Retry-After)", body = ErrorBody)))]
 pub async fn statistics(
     State(state): State<AppState>,
     Query(q): Query<StatisticsQuery>,
 ) -> Result<Json<Statistics>, ApiError> {
+    let Ok(_computing) = state.statistics_admission.clone().try_acquire_owned() else {
+        return Err(ApiError::Overloaded);
+    };
     let scope = results::Scope {
         batch: q.batch,
         campaign: q.campaign,

@@ -18,17 +18,40 @@ pub const BUSY_TIMEOUT: Duration = Duration::from_secs(5);
 /// `synchronous=NORMAL` (durable at every checkpoint, no fsync per commit, safe under WAL),
 /// foreign keys and a busy timeout, and applies the migrations.
 pub async fn open(path: &Path) -> anyhow::Result<SqlitePool> {
-    let options = SqliteConnectOptions::new()
+    let pool = SqlitePoolOptions::new()
+        .max_connections(API_CONNECTIONS)
+        .acquire_timeout(API_ACQUIRE_TIMEOUT)
+        .connect_with(connect_options(path))
+        .await?;
+    check_integrity(&pool, path).await?;
+    sqlx::migrate!("./migrations").run(&pool).await?;
+    Ok(pool)
+}
+
+/// Connections of the API's pool: the requests a reader can have running in the database at
+/// once (SQLite's WAL lets them all read while one writes).
+pub const API_CONNECTIONS: u32 = 8;
+/// How long an API request waits for a connection before it is answered 503: with the API's
+/// admission limit (`api::MAX_CONCURRENT_REQUESTS`) in front, a wait this long means the
+/// database itself is stuck.
+pub const API_ACQUIRE_TIMEOUT: Duration = Duration::from_secs(10);
+
+fn connect_options(path: &Path) -> SqliteConnectOptions {
+    SqliteConnectOptions::new()
         .filename(path)
         .create_if_missing(true)
         .journal_mode(SqliteJournalMode::Wal)
         .synchronous(SqliteSynchronous::Normal)
         .foreign_keys(true)
-        .busy_timeout(BUSY_TIMEOUT);
-    let pool = SqlitePoolOptions::new().max_connections(8).connect_with(options).await?;
-    check_integrity(&pool, path).await?;
-    sqlx::migrate!("./migrations").run(&pool).await?;
-    Ok(pool)
+        .busy_timeout(BUSY_TIMEOUT)
+}
+
+/// The workers' own pool on the same file (opened after [`open`] has migrated it): claims,
+/// heartbeats and results never wait behind API reads for a connection, so no flood of reads
+/// can make a running job miss its lease. One connection per worker, plus one for the reaper.
+pub async fn open_for_workers(path: &Path, workers: usize) -> anyhow::Result<SqlitePool> {
+    let connections = u32::try_from(workers).unwrap_or(u32::MAX).saturating_add(1);
+    Ok(SqlitePoolOptions::new().max_connections(connections).connect_with(connect_options(path)).await?)
 }
 
 /// `PRAGMA quick_check` at start-up: a database with corrupt pages is refused, with SQLite's
