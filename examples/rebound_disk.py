@@ -29,10 +29,10 @@ MSUN_KG = 1.98841e30
 AU_M = 1.495978707e11
 
 
-def wet_disk(n, inflation, seed):
+def wet_disk(n=40, inflation=30.0, seed=2, e_max=0.1):
     """A solar-mass star and n planetesimals of 10^21.5–10^22.5 kg (bulk density 2000 kg/m³,
     water mass fraction 0, 0.1 or 0.3) between 0.98 and 1.02 au with eccentricities up to
-    0.1: crossing orbits whose encounters are a few hundred m/s to km/s, from mergers to
+    e_max: crossing orbits whose encounters are a few hundred m/s to km/s, from mergers to
     erosion. Radii are inflated `inflation` times, as N-body studies do to find collisions in
     a reasonable time; the records carry the physical radii."""
     rng = random.Random(seed)
@@ -43,7 +43,7 @@ def wet_disk(n, inflation, seed):
     for k in range(n):
         m_kg = 10 ** rng.uniform(21.5, 22.5)
         r_m = (3 * m_kg / (4 * math.pi * 2000.0)) ** (1 / 3)
-        sim.add(m=m_kg / MSUN_KG, a=rng.uniform(0.98, 1.02), e=rng.uniform(0, 0.1), inc=rng.uniform(0, 0.002),
+        sim.add(m=m_kg / MSUN_KG, a=rng.uniform(0.98, 1.02), e=rng.uniform(0, e_max), inc=rng.uniform(0, 0.002),
                 Omega=rng.uniform(0, 2 * math.pi), omega=rng.uniform(0, 2 * math.pi), f=rng.uniform(0, 2 * math.pi),
                 r=inflation * r_m / AU_M, primary=sim.particles[0], name=f"pl{k}")
         water[f"pl{k}"] = rng.choice([0.0, 0.1, 0.3])

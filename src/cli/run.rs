@@ -409,7 +409,7 @@ fn write_output(
     end: f64,
     sets: (&FragmentSet, &AggregateSet),
 ) -> anyhow::Result<OutputRecord> {
-    let Frame { snapshot, picture } = write_frame(out, ic, sim, index, time, end, Some(sets))?;
+    let Frame { snapshot, picture } = write_frame(out, ic, sim, index, time, end, sets)?;
     let target = ic.target.unwrap_or(0);
     let p = sim.particles();
     let half = damaged_mass_fractions(p, ic.bodies.len(), 0.5);

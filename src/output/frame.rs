@@ -45,8 +45,8 @@ pub fn time_label(t: f64, end_time: f64) -> String {
 }
 
 /// Writes `snapshot_<index>.vtu` and `damage_<index>.png` of `sim` at output `index` (time
-/// `time` of a run ending at `end`) into `out`; `sets`, the damage-aware fragments of this
-/// state and their aggregates, label each particle in the snapshot.
+/// `time` of a run ending at `end`) into `out`; the damage-aware fragments of this state and
+/// their aggregates label each particle in the snapshot.
 pub fn write_frame(
     out: &Path,
     ic: &InitialConditions,
@@ -54,7 +54,7 @@ pub fn write_frame(
     index: usize,
     time: f64,
     end: f64,
-    sets: Option<(&FragmentSet, &AggregateSet)>,
+    (fragments, aggregates): (&FragmentSet, &AggregateSet),
 ) -> anyhow::Result<Frame> {
     let rates = sim.rates()?;
     let snapshot = format!("snapshot_{index:03}.vtu");
@@ -63,9 +63,10 @@ pub fn write_frame(
     let labels = Labels {
         material_names: &material_names,
         body_names: &body_names,
-        fragment: sets.map(|(f, _)| f.fragment_of.clone()),
-        aggregate: sets
-            .map(|(f, a)| f.fragment_of.iter().map(|&k| a.aggregate_of_fragment[k as usize]).collect()),
+        fragment: Some(fragments.fragment_of.clone()),
+        aggregate: Some(
+            fragments.fragment_of.iter().map(|&k| aggregates.aggregate_of_fragment[k as usize]).collect(),
+        ),
     };
     write_snapshot(&out.join(&snapshot), sim, &rates.pressure, &labels)?;
     let picture = format!("damage_{index:03}.png");

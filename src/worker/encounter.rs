@@ -327,7 +327,7 @@ fn write_outputs(
     end: f64,
 ) -> anyhow::Result<()> {
     let (fragments, aggregates) = impact::coupling::post_collision::bodies_of(sim.particles(), ic)?;
-    crate::output::frame::write_frame(dir, ic, sim, index, time, end, Some((&fragments, &aggregates)))?;
+    crate::output::frame::write_frame(dir, ic, sim, index, time, end, (&fragments, &aggregates))?;
     let snapshots: Vec<(f64, String)> =
         (0..=index).map(|k| (ic.output_times[k], format!("snapshot_{k:03}.vtu"))).collect();
     crate::output::vtu::write_collection(&dir.join("snapshots.pvd"), &snapshots)?;
