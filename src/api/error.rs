@@ -18,6 +18,10 @@ pub struct ErrorBody {
     /// Every problem of every invalid record (422 `invalid_records` only).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub errors: Option<Vec<RecordError>>,
+    /// The JSON pointer of the field at fault in the request body (422 `invalid_body` only;
+    /// `""` for the body as a whole).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub path: Option<String>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -142,11 +146,17 @@ impl IntoResponse for ApiError {
         // carry another request after it, so the response says it closes (hyper then closes
         // it once the response is written) instead of leaving the client to find out.
         let closes = matches!(self, ApiError::Unauthorized | ApiError::TooLarge(_));
+        let path = match &self {
+            // Every invalid-body message starts with its pointer: "/run/particles: ...".
+            ApiError::InvalidBody(text) => Some(text.split_once(": ").map_or("", |(p, _)| p).to_owned())
+                .filter(|p| p.is_empty() || p.starts_with('/')),
+            _ => None,
+        };
         let errors = match self {
             ApiError::InvalidRecords(errors) => Some(errors),
             _ => None,
         };
-        let mut response = (status, Json(ErrorBody { error: code, detail, errors })).into_response();
+        let mut response = (status, Json(ErrorBody { error: code, detail, errors, path })).into_response();
         if let Some(seconds) = retry {
             response.headers_mut().insert(header::RETRY_AFTER, HeaderValue::from(seconds));
         }

@@ -37,12 +37,46 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
                 ApiError::BadRequest(e.body_text())
             }
         })?;
-        let value = serde_json::from_slice(&bytes).map_err(|e| match e.classify() {
-            serde_json::error::Category::Data => ApiError::InvalidBody(e.to_string()),
-            _ => ApiError::MalformedJson(e.to_string()),
+        let mut de = serde_json::Deserializer::from_slice(&bytes);
+        let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
+            let pointer = pointer(&e.path().to_string());
+            let e = e.into_inner();
+            match e.classify() {
+                serde_json::error::Category::Data => {
+                    ApiError::InvalidBody(format!("{pointer}: {}", without_position(&e.to_string())))
+                }
+                _ => ApiError::MalformedJson(e.to_string()),
+            }
         })?;
+        de.end().map_err(|e| ApiError::MalformedJson(e.to_string()))?;
         Ok(Self { value, bytes })
     }
+}
+
+/// A JSON pointer (`/run/particles`, `/encounters/3`) from serde_path_to_error's path
+/// (`run.particles`, `encounters[3]`; `.` for the document itself).
+fn pointer(path: &str) -> String {
+    if path == "." || path.is_empty() {
+        return String::new();
+    }
+    let mut out = String::new();
+    for part in path.split('.') {
+        let (key, indices) = part.split_once('[').map_or((part, ""), |(k, rest)| (k, rest));
+        if !key.is_empty() {
+            out.push('/');
+            out.push_str(&key.replace('~', "~0").replace('/', "~1"));
+        }
+        for index in indices.split('[').filter(|s| !s.is_empty()) {
+            out.push('/');
+            out.push_str(index.trim_end_matches(']'));
+        }
+    }
+    out
+}
+
+/// serde_json's message without its " at line L column C": the pointer says where.
+fn without_position(message: &str) -> &str {
+    message.rfind(" at line ").map_or(message, |i| &message[..i])
 }
 
 /// Query parameters; a parameter that does not parse is a 400.
@@ -70,5 +104,22 @@ impl<S: Send + Sync> FromRequestParts<S> for IdPath {
             .await
             .map_err(|e| ApiError::BadRequest(e.body_text()))?;
         Uuid::parse_str(&raw).map(Self).map_err(|_| ApiError::NotFound(format!("no such id: {raw}")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{pointer, without_position};
+
+    #[test]
+    fn serde_paths_become_json_pointers() {
+        assert_eq!(pointer("run.particles"), "/run/particles");
+        assert_eq!(pointer("encounters[3]"), "/encounters/3");
+        assert_eq!(pointer("a[1][2].b"), "/a/1/2/b");
+        assert_eq!(pointer("."), "");
+        assert_eq!(
+            without_position("invalid type: string \"x\", expected u64 at line 1 column 37"),
+            "invalid type: string \"x\", expected u64"
+        );
     }
 }

@@ -60,6 +60,21 @@ async fn an_invalid_record_rejects_the_whole_batch_and_stores_nothing() {
                 .starts_with("/run/end_time_factor: must be positive and at most 100"),
             "{e}"
         );
+        assert_eq!(e["path"], "/run/end_time_factor", "{e}");
+    }
+    // A field of the wrong type, or one the body does not know, is named by its pointer.
+    for (body, path) in [
+        (json!({"encounters": [record(0)], "run": {"particles": "many"}}), "/run/particles"),
+        (json!({"encounters": [record(0)], "run": {"particle": 300}}), "/run/particle"),
+        (json!({"encounters": 3}), "/encounters"),
+    ] {
+        let (status, e) = error_of(c.post(server.url("/v1/batches")).json(&body).send().await.unwrap()).await;
+        assert_eq!((status, e["error"].as_str().unwrap()), (422, "invalid_body"), "{body}");
+        assert_eq!(e["path"], path, "{body}: {e}");
+        assert!(
+            !e["detail"].as_str().unwrap().contains(" at line "),
+            "the pointer replaces the position: {e}"
+        );
     }
     assert_eq!(row_counts(&db).await, before, "nothing stored");
 }

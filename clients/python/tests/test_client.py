@@ -109,3 +109,9 @@ def test_a_kept_sph_jobs_files_are_listed_and_downloaded(client, tmp_path):
     plain = client.submit([collision(t=12.0)], run={"model": "scaling-law"})
     assert client.files(client.last_batch.record_jobs[0]) == []
     assert plain
+
+
+def test_a_bad_run_setting_raises_with_its_pointer(client):
+    with pytest.raises(CollideError) as e:
+        client.submit([collision()], run={"particles": "many"})
+    assert (e.value.status, e.value.code, e.value.path) == (422, "invalid_body", "/run/particles")

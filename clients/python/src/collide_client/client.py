@@ -40,11 +40,14 @@ class RecordError:
 class CollideError(Exception):
     """A response the service answered with an error (``{"error", "detail", "errors"?}``)."""
 
-    def __init__(self, status: int, code: str, detail: str, errors: Sequence[RecordError] = ()):
+    def __init__(self, status: int, code: str, detail: str, errors: Sequence[RecordError] = (),
+                 path: Optional[str] = None):
         self.status = status
         self.code = code
         self.detail = detail
         self.errors = list(errors)
+        #: The JSON pointer of the request field at fault (``invalid_body``).
+        self.path = path
         lines = [f"{status} {code}: {detail}"] + [f"  {e}" for e in self.errors]
         super().__init__("\n".join(lines))
 
@@ -158,7 +161,8 @@ class Client:
                 raise CollideError(e.code, "http_error", text or str(e)) from None
             errors = [RecordError(x.get("index", 0), x.get("path", ""), x.get("reason", ""))
                       for x in err.get("errors") or []]
-            raise CollideError(e.code, err.get("error", "http_error"), err.get("detail", ""), errors) from None
+            raise CollideError(e.code, err.get("error", "http_error"), err.get("detail", ""), errors,
+                               err.get("path")) from None
         return text if raw else json.loads(text)
 
     # -- batches -----------------------------------------------------------------------
