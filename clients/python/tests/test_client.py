@@ -106,9 +106,8 @@ def test_a_kept_sph_jobs_files_are_listed_and_downloaded(client, tmp_path):
     with pytest.raises(CollideError) as e:
         client.download(job, "../collide.db", str(tmp_path / "x"))
     assert e.value.status == 400
-    plain = client.submit([collision(t=12.0)], run={"model": "scaling-law"})
-    assert client.files(client.last_batch.record_jobs[0]) == []
-    assert plain
+    client.submit([collision(t=12.0)], run={"model": "scaling-law"})
+    assert client.files(client.last_batch.record_jobs[0]) == [], "a job that kept nothing lists nothing"
 
 
 def test_a_bad_run_setting_raises_with_its_pointer(client):

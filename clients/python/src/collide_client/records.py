@@ -8,7 +8,7 @@ everywhere a :class:`Record` is; these classes only make the keys hard to misspe
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Optional, Sequence, Tuple, Union
 
 Vec3 = Tuple[float, float, float]
 
@@ -83,7 +83,3 @@ class Record:
         out.update(self.extra)
         return out
 
-
-def as_records(items: Sequence[Union[Record, Dict[str, Any]]]) -> List[Dict[str, Any]]:
-    """Records or dicts, as the JSON the service takes."""
-    return [r.to_json() if isinstance(r, Record) else dict(r) for r in items]
