@@ -17,8 +17,11 @@ pub struct Settings {
     /// Jobs run at once, each on its own rayon pool.
     pub workers: usize,
     pub threads_per_job: usize,
-    /// The bearer token POST and DELETE require, read from the token file at start-up.
-    pub token: Option<String>,
+    /// Who may call, read from the token file or the tokens file at start-up; none: the server
+    /// is open (loopback, or `--insecure`).
+    pub callers: Vec<Caller>,
+    /// With callers configured, GETs without a token are answered too, and see every batch.
+    pub public_reads: bool,
     /// Allows a non-loopback bind without a token.
     pub insecure: bool,
     pub limits: Limits,
@@ -27,6 +30,77 @@ pub struct Settings {
     /// The outputs of jobs that keep them (`run.keep_outputs`): one folder per job, named by
     /// its id, served by `GET /v1/jobs/{id}/files`.
     pub outputs_dir: PathBuf,
+}
+
+/// One caller of the service: a name (what owns its batches), its bearer token and what the
+/// token may do. Several tokens may share a name (a write token for the N-body run, a
+/// read-only one for a dashboard): they see and own the same batches.
+#[derive(Clone, Debug, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Caller {
+    pub name: String,
+    pub token: String,
+    #[serde(default)]
+    pub access: Access,
+}
+
+/// What a token may do.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Access {
+    /// GET its caller's batches, jobs, results and statistics.
+    Read,
+    /// Read, submit batches, and cancel its caller's batches and jobs.
+    #[default]
+    Write,
+    /// Write, and read and cancel every caller's.
+    Admin,
+}
+
+/// The name of the one caller of `--token-file`, an admin (a single-user server).
+pub const TOKEN_FILE_CALLER: &str = "default";
+
+/// The tokens file: `[[callers]]` tables of `name`, `token` and `access`.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct TokensFile {
+    callers: Vec<Caller>,
+}
+
+/// Reads and checks the tokens file: names of 1 to 64 letters, digits, `.`, `_` or `-`,
+/// tokens of at least 16 characters (a guessable token is no protection), no token twice.
+pub fn read_tokens_file(path: &Path) -> anyhow::Result<Vec<Caller>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("tokens file {} cannot be read", path.display()))?;
+    let file: TokensFile =
+        toml::from_str(&text).with_context(|| format!("tokens file {}", path.display()))?;
+    if file.callers.is_empty() {
+        bail!("tokens file {}: no [[callers]]", path.display());
+    }
+    for (i, c) in file.callers.iter().enumerate() {
+        let name_ok = !c.name.is_empty()
+            && c.name.len() <= 64
+            && c.name.chars().all(|ch| ch.is_ascii_alphanumeric() || matches!(ch, '.' | '_' | '-'));
+        if !name_ok {
+            bail!(
+                "tokens file {}: callers[{i}].name {:?} must be 1 to 64 letters, digits, '.', '_' or '-'",
+                path.display(),
+                c.name
+            );
+        }
+        if c.token.trim() != c.token || c.token.chars().count() < 16 || c.token.contains(char::is_whitespace)
+        {
+            bail!(
+                "tokens file {}: callers[{i}].token (of {:?}) must be at least 16 characters without spaces",
+                path.display(),
+                c.name
+            );
+        }
+        if file.callers[..i].iter().any(|o| o.token == c.token) {
+            bail!("tokens file {}: callers[{i}].token (of {:?}) is given twice", path.display(), c.name);
+        }
+    }
+    Ok(file.callers)
 }
 
 /// Where and how often running SPH jobs save their state, so that a job put back in the queue
@@ -49,6 +123,15 @@ pub struct Limits {
     pub max_particles_per_job: u64,
     /// Queued jobs beyond which a new batch gets 503 with Retry-After.
     pub max_queue: usize,
+    /// From a connection's start, or the end of its last response, to the end of the next
+    /// request's headers: a half-open or idle keep-alive connection is closed after it.
+    pub header_timeout: Duration,
+    /// From the end of a request's headers to the end of its body (408 after it); also the
+    /// longest a response write may wait for the client to read.
+    pub body_timeout: Duration,
+    /// Connections served at once (fewer where the file-descriptor limit leaves less room,
+    /// `api::server::connection_limit`); one more is answered 503 and closed.
+    pub max_connections: usize,
 }
 
 /// How the queue treats running jobs.
@@ -80,6 +163,13 @@ pub const DEFAULT_MAX_BODY_BYTES: usize = 64 * 1024 * 1024;
 pub const DEFAULT_MAX_ENCOUNTERS_PER_BATCH: usize = 10_000;
 pub const DEFAULT_MAX_PARTICLES_PER_JOB: u64 = 2_000_000;
 pub const DEFAULT_MAX_QUEUE: usize = 100_000;
+/// Long enough for a client that polls every few seconds to keep its connection, short enough
+/// that a thousand idle or half-open connections are gone within a quarter of a minute.
+pub const DEFAULT_HEADER_TIMEOUT_SECONDS: f64 = 15.0;
+/// A 64 MiB batch (the body limit) at 5 Mbit/s takes 107 s.
+pub const DEFAULT_BODY_TIMEOUT_SECONDS: f64 = 120.0;
+/// Far above what the API's 512 request slots need, far below the usual hard limit on files.
+pub const DEFAULT_MAX_CONNECTIONS: usize = 4096;
 /// Long enough that a busy machine never misses four heartbeats, short enough that a crashed
 /// server's jobs restart within half a minute of the next start.
 pub const DEFAULT_LEASE_SECONDS: f64 = 15.0;
@@ -111,11 +201,16 @@ pub struct Partial {
     pub workers: Option<usize>,
     pub threads_per_job: Option<usize>,
     pub token_file: Option<PathBuf>,
+    pub tokens_file: Option<PathBuf>,
+    pub public_reads: Option<bool>,
     pub insecure: Option<bool>,
     pub max_body_bytes: Option<usize>,
     pub max_encounters_per_batch: Option<usize>,
     pub max_particles_per_job: Option<u64>,
     pub max_queue: Option<usize>,
+    pub header_timeout_seconds: Option<f64>,
+    pub body_timeout_seconds: Option<f64>,
+    pub max_connections: Option<usize>,
     pub lease_seconds: Option<f64>,
     pub max_attempts: Option<u32>,
     pub checkpoint_dir: Option<PathBuf>,
@@ -139,11 +234,16 @@ impl Partial {
             workers: self.workers.or(other.workers),
             threads_per_job: self.threads_per_job.or(other.threads_per_job),
             token_file: self.token_file.or(other.token_file),
+            tokens_file: self.tokens_file.or(other.tokens_file),
+            public_reads: self.public_reads.or(other.public_reads),
             insecure: self.insecure.or(other.insecure),
             max_body_bytes: self.max_body_bytes.or(other.max_body_bytes),
             max_encounters_per_batch: self.max_encounters_per_batch.or(other.max_encounters_per_batch),
             max_particles_per_job: self.max_particles_per_job.or(other.max_particles_per_job),
             max_queue: self.max_queue.or(other.max_queue),
+            header_timeout_seconds: self.header_timeout_seconds.or(other.header_timeout_seconds),
+            body_timeout_seconds: self.body_timeout_seconds.or(other.body_timeout_seconds),
+            max_connections: self.max_connections.or(other.max_connections),
             lease_seconds: self.lease_seconds.or(other.lease_seconds),
             max_attempts: self.max_attempts.or(other.max_attempts),
             checkpoint_dir: self.checkpoint_dir.or(other.checkpoint_dir),
@@ -156,20 +256,28 @@ impl Partial {
     pub fn resolve(self) -> anyhow::Result<Settings> {
         let bind = self.bind.unwrap_or_else(|| DEFAULT_BIND.parse().expect("the default address parses"));
         let cores = std::thread::available_parallelism().map_or(1, |n| n.get());
-        let token = match &self.token_file {
-            None => None,
-            Some(path) => {
+        let callers = match (&self.token_file, &self.tokens_file) {
+            (Some(_), Some(_)) => {
+                bail!("give token_file (one token) or tokens_file (named callers), not both")
+            }
+            (None, None) => Vec::new(),
+            (None, Some(path)) => read_tokens_file(path)?,
+            (Some(path), None) => {
                 let text = std::fs::read_to_string(path)
                     .with_context(|| format!("token file {} cannot be read", path.display()))?;
                 let token = text.trim().to_owned();
                 if token.is_empty() {
                     bail!("token file {} is empty", path.display());
                 }
-                Some(token)
+                vec![Caller { name: TOKEN_FILE_CALLER.into(), token, access: Access::Admin }]
             }
         };
+        let public_reads = self.public_reads.unwrap_or(false);
+        if public_reads && callers.is_empty() {
+            bail!("public_reads needs a token_file or tokens_file (without tokens every request is open)");
+        }
         let insecure = self.insecure.unwrap_or(false);
-        if token.is_none() && !bind.ip().is_loopback() && !insecure {
+        if callers.is_empty() && !bind.ip().is_loopback() && !insecure {
             bail!(
                 "refusing to listen on {bind} without a token: anyone who reaches it could submit and \
                  cancel jobs. Give --token-file, bind to 127.0.0.1, or pass --insecure"
@@ -183,6 +291,17 @@ impl Partial {
         if !(checkpoint_seconds.is_finite() && checkpoint_seconds > 0.0) {
             bail!("checkpoint_seconds must be positive (got {checkpoint_seconds})");
         }
+        let seconds = |name: &str, given: Option<f64>, default: f64| {
+            let s = given.unwrap_or(default);
+            if !(s.is_finite() && s > 0.0 && s <= 86_400.0) {
+                bail!("{name} must be between 0 and 86400 seconds (got {s})");
+            }
+            Ok(Duration::from_secs_f64(s))
+        };
+        let header_timeout =
+            seconds("header_timeout_seconds", self.header_timeout_seconds, DEFAULT_HEADER_TIMEOUT_SECONDS)?;
+        let body_timeout =
+            seconds("body_timeout_seconds", self.body_timeout_seconds, DEFAULT_BODY_TIMEOUT_SECONDS)?;
         let db = self.db.unwrap_or_else(|| PathBuf::from(DEFAULT_DB));
         let positive = |name: &str, n: usize| {
             if n == 0 {
@@ -200,7 +319,8 @@ impl Partial {
             db,
             workers: positive("workers", self.workers.unwrap_or(DEFAULT_WORKERS))?,
             threads_per_job: positive("threads_per_job", self.threads_per_job.unwrap_or(cores))?,
-            token,
+            callers,
+            public_reads,
             insecure,
             limits: Limits {
                 max_body_bytes: self.max_body_bytes.unwrap_or(DEFAULT_MAX_BODY_BYTES),
@@ -210,6 +330,12 @@ impl Partial {
                 )?,
                 max_particles_per_job: self.max_particles_per_job.unwrap_or(DEFAULT_MAX_PARTICLES_PER_JOB),
                 max_queue: self.max_queue.unwrap_or(DEFAULT_MAX_QUEUE),
+                header_timeout,
+                body_timeout,
+                max_connections: positive(
+                    "max_connections",
+                    self.max_connections.unwrap_or(DEFAULT_MAX_CONNECTIONS),
+                )?,
             },
             queue: QueueSettings {
                 lease: Duration::from_secs_f64(lease_seconds),

@@ -9,7 +9,7 @@ use crate::telemetry::Metrics;
 use crate::worker::cancel::Controls;
 use crate::worker::runner::JobRunner;
 use crate::worker::{WorkerContext, Workers};
-use std::future::{Future, IntoFuture};
+use std::future::Future;
 use std::net::SocketAddr;
 use std::sync::Arc;
 use tokio::net::TcpListener;
@@ -20,6 +20,8 @@ pub struct Application {
     state: AppState,
     /// The workers' own connections (`db::open_for_workers`).
     worker_pool: sqlx::SqlitePool,
+    /// Connections served at once (`api::server::connection_limit`).
+    connections: usize,
 }
 
 /// How long a shutdown waits for open connections to finish their requests before it closes
@@ -29,6 +31,15 @@ pub const SHUTDOWN_GRACE: std::time::Duration = std::time::Duration::from_secs(1
 impl Application {
     pub async fn build(settings: Settings, runner: Arc<dyn JobRunner>) -> anyhow::Result<Self> {
         let listener = TcpListener::bind(settings.bind).await?;
+        let fds = api::server::raise_fd_limit();
+        let connections = api::server::connection_limit(settings.limits.max_connections, fds);
+        if connections < settings.limits.max_connections {
+            tracing::warn!(
+                open_files = fds,
+                max_connections = connections,
+                "the open-file limit leaves room for fewer connections than max_connections"
+            );
+        }
         let pool = crate::db::open(&settings.db).await?;
         let pragmas = crate::db::pragmas(&pool).await?;
         tracing::info!(db = %settings.db.display(), ?pragmas, "database open");
@@ -44,7 +55,7 @@ impl Application {
             admission: Arc::new(tokio::sync::Semaphore::new(api::MAX_CONCURRENT_REQUESTS)),
             statistics_admission: Arc::new(tokio::sync::Semaphore::new(api::MAX_CONCURRENT_STATISTICS)),
         };
-        Ok(Self { listener, state, worker_pool })
+        Ok(Self { listener, state, worker_pool, connections })
     }
 
     pub fn local_addr(&self) -> std::io::Result<SocketAddr> {
@@ -84,42 +95,25 @@ impl Application {
             shutdown.await;
             let _ = signal.send(true);
         });
-        let mut drain_on = signalled.clone();
-        let server = axum::serve(self.listener, api::router(self.state))
-            .with_graceful_shutdown(async move {
-                let _ = drain_on.wait_for(|s| *s).await;
-            })
-            .into_future();
-        tokio::pin!(server);
+        let limits = api::server::ConnectionLimits {
+            header_timeout: s.limits.header_timeout,
+            body_timeout: s.limits.body_timeout,
+            max_connections: self.connections,
+        };
+        let server = api::server::serve(
+            self.listener,
+            api::router(self.state.clone()),
+            limits,
+            signalled.clone(),
+            SHUTDOWN_GRACE,
+        );
         let mut stop_on = signalled;
-        let early = tokio::select! {
-            served = &mut server => Some(served),
-            _ = stop_on.wait_for(|s| *s) => None,
+        let stopping = async {
+            let _ = stop_on.wait_for(|s| *s).await;
+            tracing::info!("shutting down: requeueing running jobs");
+            workers.shutdown().await;
         };
-        tracing::info!("shutting down: requeueing running jobs");
-        let served = match early {
-            Some(served) => {
-                workers.shutdown().await;
-                served
-            }
-            None => {
-                let drain = async {
-                    tokio::select! {
-                        served = &mut server => served,
-                        () = tokio::time::sleep(SHUTDOWN_GRACE) => {
-                            tracing::warn!(
-                                grace_seconds = SHUTDOWN_GRACE.as_secs(),
-                                "connections still open at the end of the shutdown grace: closing them"
-                            );
-                            Ok(())
-                        }
-                    }
-                };
-                let (served, ()) = tokio::join!(drain, workers.shutdown());
-                served
-            }
-        };
-        served?;
+        tokio::join!(server, stopping);
         pool.close().await;
         self.worker_pool.close().await;
         tracing::info!("stopped");

@@ -32,6 +32,9 @@ pub enum ApiError {
     BadRequest(String),
     #[error("missing or wrong bearer token")]
     Unauthorized,
+    /// The token is valid but may not do this.
+    #[error("{0}")]
+    Forbidden(String),
     #[error("{0}")]
     NotFound(String),
     #[error("no route for {0}")]
@@ -52,6 +55,9 @@ pub enum ApiError {
     QueueFull { queued: i64, limit: usize },
     #[error("the server is answering as many requests as it takes; retry in a second")]
     Overloaded,
+    /// The request's body did not arrive within the body deadline.
+    #[error("the request body did not arrive within {} s", .0.as_secs_f64())]
+    RequestTimeout(std::time::Duration),
     /// The store refused a write (nothing of the request was stored).
     #[error("{0}")]
     Storage(crate::db::StorageFault),
@@ -93,6 +99,7 @@ impl ApiError {
         match self {
             ApiError::MalformedJson(_) | ApiError::BadRequest(_) => StatusCode::BAD_REQUEST,
             ApiError::Unauthorized => StatusCode::UNAUTHORIZED,
+            ApiError::Forbidden(_) => StatusCode::FORBIDDEN,
             ApiError::NotFound(_) | ApiError::NoRoute(_) => StatusCode::NOT_FOUND,
             ApiError::MethodNotAllowed => StatusCode::METHOD_NOT_ALLOWED,
             ApiError::Conflict { .. } => StatusCode::CONFLICT,
@@ -100,6 +107,7 @@ impl ApiError {
             ApiError::UnsupportedMediaType => StatusCode::UNSUPPORTED_MEDIA_TYPE,
             ApiError::InvalidBody(_) | ApiError::InvalidRecords(_) => StatusCode::UNPROCESSABLE_ENTITY,
             ApiError::QueueFull { .. } | ApiError::Overloaded => StatusCode::SERVICE_UNAVAILABLE,
+            ApiError::RequestTimeout(_) => StatusCode::REQUEST_TIMEOUT,
             ApiError::Storage(crate::db::StorageFault::Full) => StatusCode::INSUFFICIENT_STORAGE,
             ApiError::Storage(crate::db::StorageFault::ReadOnly) => StatusCode::SERVICE_UNAVAILABLE,
             ApiError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
@@ -111,6 +119,7 @@ impl ApiError {
             ApiError::MalformedJson(_) => "malformed_json",
             ApiError::BadRequest(_) => "bad_request",
             ApiError::Unauthorized => "unauthorized",
+            ApiError::Forbidden(_) => "forbidden",
             ApiError::NotFound(_) => "not_found",
             ApiError::NoRoute(_) => "no_route",
             ApiError::MethodNotAllowed => "method_not_allowed",
@@ -121,6 +130,7 @@ impl ApiError {
             ApiError::InvalidRecords(_) => "invalid_records",
             ApiError::QueueFull { .. } => "queue_full",
             ApiError::Overloaded => "overloaded",
+            ApiError::RequestTimeout(_) => "request_timeout",
             ApiError::Storage(crate::db::StorageFault::Full) => "storage_full",
             ApiError::Storage(crate::db::StorageFault::ReadOnly) => "storage_read_only",
             ApiError::Internal(_) => "internal",
@@ -142,10 +152,11 @@ impl IntoResponse for ApiError {
             _ => None,
         };
         let unauthorized = matches!(self, ApiError::Unauthorized);
-        // A 401 or 413 answers before the request's body has been read: the connection cannot
-        // carry another request after it, so the response says it closes (hyper then closes
-        // it once the response is written) instead of leaving the client to find out.
-        let closes = matches!(self, ApiError::Unauthorized | ApiError::TooLarge(_));
+        // A 401, 408 or 413 answers before the request's body has been read: the connection
+        // cannot carry another request after it, so the response says it closes (hyper then
+        // closes it once the response is written) instead of leaving the client to find out.
+        let closes =
+            matches!(self, ApiError::Unauthorized | ApiError::TooLarge(_) | ApiError::RequestTimeout(_));
         let path = match &self {
             // Every invalid-body message starts with its pointer: "/run/particles: ...".
             ApiError::InvalidBody(text) => Some(text.split_once(": ").map_or("", |(p, _)| p).to_owned())

@@ -3,6 +3,7 @@
 //! job's own folder in the outputs folder. A name is one plain file name — letters, digits,
 //! `.`, `_` and `-`, not starting with a dot — so no request reaches outside that folder.
 
+use super::auth::Caller;
 use super::error::ApiError;
 use super::extract::IdPath;
 use super::AppState;
@@ -51,10 +52,8 @@ fn content_type(name: &str) -> &'static str {
     }
 }
 
-async fn job_folder(state: &AppState, id: Uuid) -> Result<std::path::PathBuf, ApiError> {
-    if crate::db::jobs::get(&state.pool, id).await?.is_none() {
-        return Err(ApiError::NotFound(format!("no job {id}")));
-    }
+async fn job_folder(state: &AppState, caller: &Caller, id: Uuid) -> Result<std::path::PathBuf, ApiError> {
+    super::routes::visible_job(state, caller, id).await?;
     Ok(state.settings.outputs_dir.join(id.to_string()))
 }
 
@@ -64,9 +63,10 @@ async fn job_folder(state: &AppState, id: Uuid) -> Result<std::path::PathBuf, Ap
     responses((status = 200, body = JobFiles), (status = 404, body = super::error::ErrorBody)))]
 pub async fn list_files(
     State(state): State<AppState>,
+    caller: Caller,
     IdPath(id): IdPath,
 ) -> Result<Json<JobFiles>, ApiError> {
-    let dir = job_folder(&state, id).await?;
+    let dir = job_folder(&state, &caller, id).await?;
     let files = tokio::task::spawn_blocking(move || -> std::io::Result<Vec<JobFile>> {
         let entries = match std::fs::read_dir(&dir) {
             Ok(entries) => entries,
@@ -99,13 +99,14 @@ pub async fn list_files(
         (status = 404, body = super::error::ErrorBody)))]
 pub async fn get_file(
     State(state): State<AppState>,
+    caller: Caller,
     Path((raw_id, name)): Path<(String, String)>,
 ) -> Result<Response, ApiError> {
     let id = Uuid::parse_str(&raw_id).map_err(|_| ApiError::NotFound(format!("no such id: {raw_id}")))?;
     if let Some(reason) = refuse_name(&name) {
         return Err(ApiError::BadRequest(format!("file name {name:?}: {reason}")));
     }
-    let path = job_folder(&state, id).await?.join(&name);
+    let path = job_folder(&state, &caller, id).await?.join(&name);
     let bytes = tokio::task::spawn_blocking(move || std::fs::read(path))
         .await
         .map_err(|e| ApiError::Internal(anyhow::anyhow!("reading an output panicked: {e}")))?;

@@ -224,14 +224,16 @@ fn stream(state: &AppState, scope: Listing, format: ResultsFormat) -> Body {
         (status = 404, description = "No such batch", body = super::error::ErrorBody)))]
 pub async fn list_results(
     State(state): State<AppState>,
+    caller: super::auth::Caller,
     Query(q): Query<ResultsQuery>,
 ) -> Result<Response, ApiError> {
     if let Some(batch) = q.batch {
-        if crate::db::batches::get(&state.pool, batch).await?.is_none() {
+        let seen = crate::db::batches::get(&state.pool, batch).await?.filter(|b| caller.sees(&b.owner));
+        if seen.is_none() {
             return Err(ApiError::NotFound(format!("no batch {batch}")));
         }
     }
-    let scope = Listing { batch: q.batch, campaign: q.campaign };
+    let scope = Listing { batch: q.batch, campaign: q.campaign, owner: caller.scope().map(str::to_owned) };
     let format = q.format.unwrap_or_default();
     if format != ResultsFormat::Json {
         if q.limit.is_some() || q.cursor.is_some() {

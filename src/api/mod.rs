@@ -9,6 +9,7 @@ pub mod files;
 pub mod listing;
 pub mod openapi;
 mod routes;
+pub mod server;
 pub mod statistics;
 
 pub use auth::token_matches;
@@ -68,9 +69,12 @@ async fn admit(
     }
 }
 
-/// The router with its error fallbacks, body limit, token check and request log.
+/// The router with its error fallbacks, body limit and deadline, token check, admission and
+/// request log. The body is read (`server::read_body`) after the token check, so a caller
+/// without a token cannot make the server hold a body, and after admission.
 pub fn router(state: AppState) -> Router {
     let limit = state.settings.limits.max_body_bytes;
+    let body = server::BodyRead { timeout: state.settings.limits.body_timeout, limit };
     Router::new()
         .route("/v1/batches", post(routes::create_batch))
         .route("/v1/batches/{id}", get(routes::get_batch).delete(routes::cancel_batch))
@@ -88,6 +92,7 @@ pub fn router(state: AppState) -> Router {
         .fallback(routes::no_route)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(DefaultBodyLimit::max(limit))
+        .layer(axum::middleware::from_fn_with_state(body, server::read_body))
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token))
         .layer(axum::middleware::from_fn_with_state(state.clone(), admit))
         .layer(axum::middleware::from_fn(crate::telemetry::log_request))

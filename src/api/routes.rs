@@ -2,6 +2,7 @@
 //! work (validating and answering records) runs on the blocking pool, never on the runtime's
 //! threads.
 
+use super::auth::Caller;
 use super::dto::*;
 use super::error::{ApiError, ErrorBody};
 use super::extract::{IdPath, JsonBody, Query};
@@ -177,6 +178,7 @@ async fn batch_answer(
         (status = 503, description = "Queue full (see Retry-After)", body = ErrorBody)))]
 pub async fn create_batch(
     State(state): State<AppState>,
+    caller: Caller,
     headers: HeaderMap,
     body: JsonBody<BatchRequest>,
 ) -> Result<Response, ApiError> {
@@ -217,6 +219,7 @@ pub async fn create_batch(
     let Plan { jobs: new_jobs, record_jobs, warnings } = planned.map_err(ApiError::InvalidRecords)?;
     let batch = NewBatch {
         id: Uuid::now_v7(),
+        owner: caller.owner().to_owned(),
         name: req.name,
         campaign: req.campaign,
         run,
@@ -263,10 +266,10 @@ pub async fn create_batch(
     responses((status = 200, body = BatchView), (status = 404, body = ErrorBody)))]
 pub async fn get_batch(
     State(state): State<AppState>,
+    caller: Caller,
     IdPath(id): IdPath,
 ) -> Result<Json<BatchView>, ApiError> {
-    let b =
-        batches::get(&state.pool, id).await?.ok_or_else(|| ApiError::NotFound(format!("no batch {id}")))?;
+    let b = visible_batch(&state, &caller, id).await?;
     let mut counts = StatusCounts::default();
     let (mut total, mut done) = (0, 0.0);
     for (status, n, progress) in batches::status_counts(&state.pool, id).await? {
@@ -292,9 +295,14 @@ pub async fn get_batch(
 #[utoipa::path(delete, path = "/v1/batches/{id}", tag = "batches", security(("bearer" = [])),
     params(("id" = Uuid, Path, description = "Batch id")),
     responses((status = 202, body = BatchCanceled), (status = 401, body = ErrorBody), (status = 404, body = ErrorBody)))]
-pub async fn cancel_batch(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Response, ApiError> {
-    if batches::get(&state.pool, id).await?.is_none() {
-        return Err(ApiError::NotFound(format!("no batch {id}")));
+pub async fn cancel_batch(
+    State(state): State<AppState>,
+    caller: Caller,
+    IdPath(id): IdPath,
+) -> Result<Response, ApiError> {
+    let b = visible_batch(&state, &caller, id).await?;
+    if !caller.may_cancel(&b.owner) {
+        return Err(ApiError::Forbidden(format!("batch {id} is not this caller's to cancel")));
     }
     let canceled = jobs::cancel_batch(&state.pool, id).await?;
     for (job, was) in &canceled {
@@ -311,13 +319,20 @@ pub async fn cancel_batch(State(state): State<AppState>, IdPath(id): IdPath) -> 
     responses((status = 200, body = JobList), (status = 400, body = ErrorBody)))]
 pub async fn list_jobs(
     State(state): State<AppState>,
+    caller: Caller,
     Query(q): Query<JobListQuery>,
 ) -> Result<Json<JobList>, ApiError> {
     let limit = q.limit.unwrap_or(DEFAULT_PAGE);
     if !(1..=MAX_PAGE).contains(&limit) {
         return Err(ApiError::BadRequest(format!("limit must be between 1 and {MAX_PAGE} (got {limit})")));
     }
-    let filter = ListFilter { batch: q.batch, status: q.status, after: q.cursor, limit };
+    let filter = ListFilter {
+        batch: q.batch,
+        status: q.status,
+        owner: caller.scope().map(str::to_owned),
+        after: q.cursor,
+        limit,
+    };
     let mut rows = jobs::list(&state.pool, &filter)
         .await?
         .ok_or_else(|| ApiError::BadRequest("cursor names no job".into()))?;
@@ -331,9 +346,29 @@ pub async fn list_jobs(
 #[utoipa::path(get, path = "/v1/jobs/{id}", tag = "jobs",
     params(("id" = Uuid, Path, description = "Job id")),
     responses((status = 200, body = JobView), (status = 404, body = ErrorBody)))]
-pub async fn get_job(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Json<JobView>, ApiError> {
-    let row = jobs::get(&state.pool, id).await?.ok_or_else(|| ApiError::NotFound(format!("no job {id}")))?;
-    Ok(Json(row.into()))
+pub async fn get_job(
+    State(state): State<AppState>,
+    caller: Caller,
+    IdPath(id): IdPath,
+) -> Result<Json<JobView>, ApiError> {
+    Ok(Json(visible_job(&state, &caller, id).await?.into()))
+}
+
+/// The batch `id` if it exists and `caller` sees it; 404 alike otherwise, so that another
+/// caller's ids are not revealed.
+async fn visible_batch(state: &AppState, caller: &Caller, id: Uuid) -> Result<batches::BatchRow, ApiError> {
+    batches::get(&state.pool, id)
+        .await?
+        .filter(|b| caller.sees(&b.owner))
+        .ok_or_else(|| ApiError::NotFound(format!("no batch {id}")))
+}
+
+/// The job `id` if it exists and `caller` sees its batch; 404 alike otherwise.
+pub async fn visible_job(state: &AppState, caller: &Caller, id: Uuid) -> Result<jobs::JobRow, ApiError> {
+    jobs::get(&state.pool, id)
+        .await?
+        .filter(|j| caller.sees(&j.owner))
+        .ok_or_else(|| ApiError::NotFound(format!("no job {id}")))
 }
 
 /// Cancels a queued job (it never starts) or a running one (it stops within a few steps).
@@ -341,7 +376,15 @@ pub async fn get_job(State(state): State<AppState>, IdPath(id): IdPath) -> Resul
     params(("id" = Uuid, Path, description = "Job id")),
     responses((status = 202, body = JobCanceled), (status = 401, body = ErrorBody),
         (status = 404, body = ErrorBody), (status = 409, description = "Already finished", body = ErrorBody)))]
-pub async fn cancel_job(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Response, ApiError> {
+pub async fn cancel_job(
+    State(state): State<AppState>,
+    caller: Caller,
+    IdPath(id): IdPath,
+) -> Result<Response, ApiError> {
+    let job = visible_job(&state, &caller, id).await?;
+    if !caller.may_cancel(&job.owner) {
+        return Err(ApiError::Forbidden(format!("job {id} is not this caller's to cancel")));
+    }
     match jobs::cancel(&state.pool, id).await? {
         Cancel::Canceled { was } => {
             if was == JobStatus::Running {
@@ -365,8 +408,12 @@ pub async fn cancel_job(State(state): State<AppState>, IdPath(id): IdPath) -> Re
     params(("id" = Uuid, Path, description = "Job id")),
     responses((status = 200, description = "The result JSON", body = Object),
         (status = 404, body = ErrorBody), (status = 409, description = "Not done", body = ErrorBody)))]
-pub async fn get_result(State(state): State<AppState>, IdPath(id): IdPath) -> Result<Response, ApiError> {
-    let row = jobs::get(&state.pool, id).await?.ok_or_else(|| ApiError::NotFound(format!("no job {id}")))?;
+pub async fn get_result(
+    State(state): State<AppState>,
+    caller: Caller,
+    IdPath(id): IdPath,
+) -> Result<Response, ApiError> {
+    let row = visible_job(&state, &caller, id).await?;
     let status = row.status();
     if status != JobStatus::Done {
         let why = match status {
@@ -421,6 +468,7 @@ pub async fn evaluate(
         (status = 503, description = "Too many statistics being computed (see Retry-After)", body = ErrorBody)))]
 pub async fn statistics(
     State(state): State<AppState>,
+    caller: Caller,
     Query(q): Query<StatisticsQuery>,
 ) -> Result<Json<Statistics>, ApiError> {
     let Ok(_computing) = state.statistics_admission.clone().try_acquire_owned() else {
@@ -430,23 +478,36 @@ pub async fn statistics(
         batch: q.batch,
         campaign: q.campaign,
         answered_by: q.model.map(|m| m.as_str().to_owned()),
+        owner: caller.scope().map(str::to_owned),
     };
-    let (texts, no_contact) = results::summaries(&state.pool, &scope).await?;
+    let found = results::summaries(&state.pool, &scope).await?;
     let stats = tokio::task::spawn_blocking(move || {
-        let parsed: Vec<Option<ResultSummary>> = texts
-            .iter()
-            .map(|t| serde_json::from_str::<ResultSummary>(t).ok().filter(ResultSummary::is_finite))
-            .collect();
-        let unreadable = parsed.iter().filter(|s| s.is_none()).count();
+        let parsed: Vec<Option<ResultSummary>> = found.rows.into_iter().map(summary_of).collect();
+        let unreadable = found.unreadable as usize + parsed.iter().filter(|s| s.is_none()).count();
         if unreadable > 0 {
             tracing::warn!(unreadable, "stored summaries that cannot be aggregated were left out");
         }
         let summaries: Vec<ResultSummary> = parsed.into_iter().flatten().collect();
-        Statistics { unreadable, ..statistics::aggregate(&summaries, no_contact as usize) }
+        Statistics { unreadable, ..statistics::aggregate(&summaries, found.no_contact as usize) }
     })
     .await
     .map_err(|e| ApiError::Internal(anyhow::anyhow!("aggregating panicked: {e}")))?;
     Ok(Json(stats))
+}
+
+/// A stored summary row as the statistics read it; None for an outcome class this server
+/// does not know.
+fn summary_of(row: results::SummaryRow) -> Option<ResultSummary> {
+    Some(ResultSummary {
+        outcome_class: serde_json::from_value(serde_json::Value::String(row.outcome_class)).ok()?,
+        v_over_v_esc: row.v_over_v_esc,
+        impact_angle_deg: row.impact_angle_deg,
+        water_retention: row.water_retention,
+        largest_fraction: row.largest_fraction,
+        q_r_over_q_star_rd: row.q_r_over_q_star_rd,
+        ls12_largest_fraction: row.ls12_largest_fraction,
+        fragments: u64::try_from(row.fragments).ok()?,
+    })
 }
 
 /// Liveness and readiness: the database answers (with its connection settings) and takes

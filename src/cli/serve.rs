@@ -42,9 +42,16 @@ pub struct ServeArgs {
     /// Threads of each job's rayon pool [default: all cores].
     #[arg(long, env = "COLLIDE_THREADS_PER_JOB")]
     pub threads_per_job: Option<usize>,
-    /// File holding the bearer token POST and DELETE require.
+    /// File holding the one bearer token every request needs (an admin: a single-user server).
     #[arg(long, env = "COLLIDE_TOKEN_FILE")]
     pub token_file: Option<PathBuf>,
+    /// TOML file of named callers, `[[callers]]` with `name`, `token`, `access` (`read`,
+    /// `write` or `admin`): each caller sees and cancels only its own batches.
+    #[arg(long, env = "COLLIDE_TOKENS_FILE")]
+    pub tokens_file: Option<PathBuf>,
+    /// With tokens, answer GETs without one too (every batch is then public).
+    #[arg(long, env = "COLLIDE_PUBLIC_READS", num_args = 0..=1, default_missing_value = "true")]
+    pub public_reads: Option<bool>,
     /// Allow a non-loopback --bind without a token.
     #[arg(long, env = "COLLIDE_INSECURE", num_args = 0..=1, default_missing_value = "true")]
     pub insecure: Option<bool>,
@@ -60,6 +67,17 @@ pub struct ServeArgs {
     /// Most queued jobs; beyond, new batches get 503 [default: 100000].
     #[arg(long, env = "COLLIDE_MAX_QUEUE")]
     pub max_queue: Option<usize>,
+    /// Seconds from a connection's start or its last response to the end of the next
+    /// request's headers; idle and half-open connections close after it [default: 15].
+    #[arg(long, env = "COLLIDE_HEADER_TIMEOUT_SECONDS")]
+    pub header_timeout_seconds: Option<f64>,
+    /// Seconds a request's body may take after its headers (408 after), and a response write
+    /// may wait for the client [default: 120].
+    #[arg(long, env = "COLLIDE_BODY_TIMEOUT_SECONDS")]
+    pub body_timeout_seconds: Option<f64>,
+    /// Connections served at once, capped below the open-file limit [default: 4096].
+    #[arg(long, env = "COLLIDE_MAX_CONNECTIONS")]
+    pub max_connections: Option<usize>,
     /// Seconds a running job's lease lasts without renewal [default: 15].
     #[arg(long, env = "COLLIDE_LEASE_SECONDS")]
     pub lease_seconds: Option<f64>,
@@ -95,11 +113,16 @@ impl ServeArgs {
             workers: self.workers,
             threads_per_job: self.threads_per_job,
             token_file: self.token_file.clone(),
+            tokens_file: self.tokens_file.clone(),
+            public_reads: self.public_reads,
             insecure: self.insecure,
             max_body_bytes: self.max_body_bytes,
             max_encounters_per_batch: self.max_encounters_per_batch,
             max_particles_per_job: self.max_particles_per_job,
             max_queue: self.max_queue,
+            header_timeout_seconds: self.header_timeout_seconds,
+            body_timeout_seconds: self.body_timeout_seconds,
+            max_connections: self.max_connections,
             lease_seconds: self.lease_seconds,
             max_attempts: self.max_attempts,
             checkpoint_dir: self.checkpoint_dir.clone(),

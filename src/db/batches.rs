@@ -10,6 +10,8 @@ use uuid::Uuid;
 #[derive(Clone, Debug)]
 pub struct NewBatch {
     pub id: Uuid,
+    /// The caller that sent it (`api::auth::Caller::owner`); its Idempotency-Keys are its own.
+    pub owner: String,
     pub name: Option<String>,
     pub campaign: Option<String>,
     pub run: RunSettings,
@@ -46,6 +48,7 @@ pub enum Submission {
 #[derive(Clone, Debug, sqlx::FromRow)]
 pub struct BatchRow {
     pub id: String,
+    pub owner: String,
     pub name: Option<String>,
     pub campaign: Option<String>,
     pub run: String,
@@ -65,11 +68,13 @@ pub async fn submit(
 ) -> sqlx::Result<Submission> {
     let mut tx = begin_write(pool).await?;
     if let Some(key) = &batch.idempotency_key {
-        let seen: Option<(String, Option<String>)> =
-            sqlx::query_as("SELECT id, body_sha256 FROM batches WHERE idempotency_key = ?")
-                .bind(key)
-                .fetch_optional(&mut *tx)
-                .await?;
+        let seen: Option<(String, Option<String>)> = sqlx::query_as(
+            "SELECT id, body_sha256 FROM batches WHERE owner = ? AND caller_idempotency_key = ?",
+        )
+        .bind(&batch.owner)
+        .bind(key)
+        .fetch_optional(&mut *tx)
+        .await?;
         if let Some((id, sha)) = seen {
             let id = Uuid::parse_str(&id).expect("stored batch ids are UUIDs");
             return Ok(if sha.as_deref() == Some(batch.body_sha256.as_str()) {
@@ -90,10 +95,11 @@ pub async fn submit(
     }
     let now = now_ms();
     sqlx::query(
-        "INSERT INTO batches (id, name, campaign, run, model, idempotency_key, body_sha256, warnings, created_at)
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?)",
+        "INSERT INTO batches (id, owner, name, campaign, run, model, caller_idempotency_key, body_sha256, warnings, created_at)
+         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
     )
     .bind(batch.id.to_string())
+    .bind(&batch.owner)
     .bind(&batch.name)
     .bind(&batch.campaign)
     .bind(serde_json::to_string(&batch.run).expect("run settings serialise"))
@@ -128,6 +134,9 @@ pub async fn submit(
                 .bind(now)
                 .execute(&mut *tx)
                 .await?;
+            if job.status == JobStatus::Done {
+                super::results::insert_summary(&mut tx, &job.id.to_string(), result).await?;
+            }
         }
     }
     for (index, job) in record_jobs.iter().enumerate() {
@@ -153,7 +162,7 @@ pub async fn record_jobs(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Vec<Uuid>>
 }
 
 pub async fn get(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Option<BatchRow>> {
-    sqlx::query_as("SELECT id, name, campaign, run, warnings, created_at FROM batches WHERE id = ?")
+    sqlx::query_as("SELECT id, owner, name, campaign, run, warnings, created_at FROM batches WHERE id = ?")
         .bind(id.to_string())
         .fetch_optional(pool)
         .await

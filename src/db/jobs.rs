@@ -67,6 +67,8 @@ pub struct JobRow {
     pub started_at: Option<i64>,
     pub finished_at: Option<i64>,
     pub updated_at: i64,
+    /// The caller whose batch holds the job (`batches.owner`).
+    pub owner: String,
 }
 
 impl JobRow {
@@ -75,8 +77,11 @@ impl JobRow {
     }
 }
 
+/// A job's columns and its batch's owner, from [`FROM_JOBS`].
 const COLUMNS: &str =
-    "seq, id, batch_id, encounter_id, status, progress, attempts, requeues, error, created_at, started_at, finished_at, updated_at";
+    "j.seq, j.id, j.batch_id, j.encounter_id, j.status, j.progress, j.attempts, j.requeues, \
+     j.error, j.created_at, j.started_at, j.finished_at, j.updated_at, b.owner";
+const FROM_JOBS: &str = "jobs j JOIN batches b ON b.id = j.batch_id";
 
 /// A job a worker has claimed: its input, and the attempt its writes must carry.
 #[derive(Clone, Debug, sqlx::FromRow)]
@@ -90,7 +95,7 @@ pub struct Claimed {
 }
 
 pub async fn get(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Option<JobRow>> {
-    sqlx::query_as(&format!("SELECT {COLUMNS} FROM jobs WHERE id = ?"))
+    sqlx::query_as(&format!("SELECT {COLUMNS} FROM {FROM_JOBS} WHERE j.id = ?"))
         .bind(id.to_string())
         .fetch_optional(pool)
         .await
@@ -101,6 +106,8 @@ pub async fn get(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Option<JobRow>> {
 pub struct ListFilter {
     pub batch: Option<Uuid>,
     pub status: Option<JobStatus>,
+    /// Only the jobs of this caller's batches (`Caller::scope`).
+    pub owner: Option<String>,
     pub after: Option<Uuid>,
     pub limit: u32,
 }
@@ -119,15 +126,19 @@ pub async fn list(pool: &SqlitePool, f: &ListFilter) -> sqlx::Result<Option<Vec<
             None => return Ok(None),
         },
     };
-    let mut q: QueryBuilder<Sqlite> = QueryBuilder::new(format!("SELECT {COLUMNS} FROM jobs WHERE seq > "));
+    let mut q: QueryBuilder<Sqlite> =
+        QueryBuilder::new(format!("SELECT {COLUMNS} FROM {FROM_JOBS} WHERE j.seq > "));
     q.push_bind(after_seq);
     if let Some(batch) = f.batch {
-        q.push(" AND batch_id = ").push_bind(batch.to_string());
+        q.push(" AND j.batch_id = ").push_bind(batch.to_string());
     }
     if let Some(status) = f.status {
-        q.push(" AND status = ").push_bind(status.as_str());
+        q.push(" AND j.status = ").push_bind(status.as_str());
     }
-    q.push(" ORDER BY seq LIMIT ").push_bind(i64::from(f.limit) + 1);
+    if let Some(owner) = &f.owner {
+        q.push(" AND b.owner = ").push_bind(owner.clone());
+    }
+    q.push(" ORDER BY j.seq LIMIT ").push_bind(i64::from(f.limit) + 1);
     Ok(Some(q.build_query_as().fetch_all(pool).await?))
 }
 
@@ -233,6 +244,7 @@ pub async fn complete(pool: &SqlitePool, l: &Lease, result: &serde_json::Value) 
         .bind(now)
         .execute(&mut *tx)
         .await?;
+    super::results::insert_summary(&mut tx, &l.job, result).await?;
     tx.commit().await?;
     Ok(true)
 }

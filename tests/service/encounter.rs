@@ -401,9 +401,9 @@ async fn a_job_that_keeps_its_outputs_serves_its_snapshots_pictures_and_result()
 }
 
 /// One record cannot break the statistics for everyone: a finite but unphysical record
-/// (1e160 m/s) is refused at its path, and a stored summary that cannot be aggregated (a
-/// figure nulled in the database, as a result stored before the checks could hold) is left
-/// out and counted, the statistics answering 200 for the campaign and globally.
+/// (1e160 m/s) is refused at its path, and a done job whose summary cannot be aggregated (a
+/// figure nulled, as a result stored before the checks could hold, and so no summary row) is
+/// left out and counted, the statistics answering 200 for the campaign and globally.
 #[tokio::test]
 async fn an_unphysical_record_is_refused_and_an_unreadable_summary_does_not_break_statistics() {
     let dir = scratch();
@@ -426,10 +426,13 @@ async fn an_unphysical_record_is_refused_and_an_unreadable_summary_does_not_brea
     let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db))
         .await
         .unwrap();
+    // A done job whose summary row is missing: a result stored before the summary table
+    // whose summary had a hole (the migration copies only summaries whose figures are numbers).
     sqlx::query("UPDATE results SET result = json_set(result, '$.summary.v_over_v_esc', NULL)")
         .execute(&pool)
         .await
         .unwrap();
+    sqlx::query("DELETE FROM result_summaries").execute(&pool).await.unwrap();
     for url in ["/v1/statistics?campaign=c", "/v1/statistics"] {
         let r = c.get(server.url(url)).send().await.unwrap();
         assert_eq!(r.status(), 200, "{url}");

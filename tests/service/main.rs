@@ -6,6 +6,7 @@
 
 mod auth;
 mod cancel;
+mod connections;
 mod encounter;
 mod invalid_input;
 mod listing;
@@ -15,4 +16,5 @@ mod queue;
 mod recovery;
 mod round_trip;
 mod settings;
+mod statistics_scale;
 mod support;

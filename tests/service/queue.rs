@@ -11,6 +11,7 @@ use uuid::Uuid;
 async fn batch_of(pool: &sqlx::SqlitePool, n: usize) -> Vec<String> {
     let batch = NewBatch {
         id: Uuid::now_v7(),
+        owner: String::new(),
         name: None,
         campaign: None,
         run: RunSettings::default(),

@@ -31,17 +31,29 @@ impl Server {
     /// Starts `collide serve` with `runner` on the database `db` with extra flags (and
     /// `COLLIDE_LOG` = `log`), and waits for its `{"listening": ADDR}` line.
     pub fn start_runner(db: &Path, runner: Runner, args: &[&str], log: &str) -> Server {
+        Self::spawn(Self::command(db, runner, args, log))
+    }
+
+    /// `collide serve` as [`Server::start_runner`] starts it, not yet spawned.
+    pub fn command(db: &Path, runner: Runner, args: &[&str], log: &str) -> Command {
         let runner_args: &[&str] = match runner {
             Runner::StandIn => &["--runner", "stand-in"],
             Runner::Encounter => &[],
         };
-        let mut child = Command::new(env!("CARGO_BIN_EXE_collide"))
+        let mut command = Command::new(env!("CARGO_BIN_EXE_collide"));
+        command
             .arg("serve")
             .args(["--bind", "127.0.0.1:0", "--db"])
             .arg(db)
             .args(runner_args)
             .args(args)
-            .env("COLLIDE_LOG", log)
+            .env("COLLIDE_LOG", log);
+        command
+    }
+
+    /// Spawns `command` and waits for its `{"listening": ADDR}` line.
+    pub fn spawn(mut command: Command) -> Server {
+        let mut child = command
             .stdout(Stdio::piped())
             .stderr(Stdio::inherit())
             .spawn()

@@ -119,7 +119,8 @@ class Client:
     >>> client.wait(batch)
     >>> results = client.results(batch)   # one Result per record, in record order
 
-    ``token`` is the bearer token of a server started with ``--token-file``. ``strict=True``
+    ``token`` is the bearer token of a server started with ``--token-file`` or ``--tokens-file``
+    (sent with every request: such a server answers reads only with it). ``strict=True``
     raises :class:`UnknownKeyWarning` when the service reports keys it ignored.
     """
 
