@@ -129,6 +129,10 @@ pub struct Limits {
     /// From the end of a request's headers to the end of its body (408 after it); also the
     /// longest a response write may wait for the client to read.
     pub body_timeout: Duration,
+    /// Batches read, checked and stored at once; more wait for a slot (503 after
+    /// `api::BATCH_SLOT_WAIT`). Each may hold up to 8 × its body + 48 KiB per record while it
+    /// is handled (ARCHITECTURE.md, "Memory per request").
+    pub max_concurrent_batches: usize,
     /// Connections served at once (fewer where the file-descriptor limit leaves less room,
     /// `api::server::connection_limit`); one more is answered 503 and closed.
     pub max_connections: usize,
@@ -170,6 +174,9 @@ pub const DEFAULT_HEADER_TIMEOUT_SECONDS: f64 = 15.0;
 pub const DEFAULT_BODY_TIMEOUT_SECONDS: f64 = 120.0;
 /// Far above what the API's 512 request slots need, far below the usual hard limit on files.
 pub const DEFAULT_MAX_CONNECTIONS: usize = 4096;
+/// Checking a batch is CPU work on the blocking pool: two at once keep two cores busy, and at
+/// the default limits bound what batches hold to about 2 GiB (ARCHITECTURE.md).
+pub const DEFAULT_MAX_CONCURRENT_BATCHES: usize = 2;
 /// Long enough that a busy machine never misses four heartbeats, short enough that a crashed
 /// server's jobs restart within half a minute of the next start.
 pub const DEFAULT_LEASE_SECONDS: f64 = 15.0;
@@ -211,6 +218,7 @@ pub struct Partial {
     pub header_timeout_seconds: Option<f64>,
     pub body_timeout_seconds: Option<f64>,
     pub max_connections: Option<usize>,
+    pub max_concurrent_batches: Option<usize>,
     pub lease_seconds: Option<f64>,
     pub max_attempts: Option<u32>,
     pub checkpoint_dir: Option<PathBuf>,
@@ -244,6 +252,7 @@ impl Partial {
             header_timeout_seconds: self.header_timeout_seconds.or(other.header_timeout_seconds),
             body_timeout_seconds: self.body_timeout_seconds.or(other.body_timeout_seconds),
             max_connections: self.max_connections.or(other.max_connections),
+            max_concurrent_batches: self.max_concurrent_batches.or(other.max_concurrent_batches),
             lease_seconds: self.lease_seconds.or(other.lease_seconds),
             max_attempts: self.max_attempts.or(other.max_attempts),
             checkpoint_dir: self.checkpoint_dir.or(other.checkpoint_dir),
@@ -335,6 +344,10 @@ impl Partial {
                 max_connections: positive(
                     "max_connections",
                     self.max_connections.unwrap_or(DEFAULT_MAX_CONNECTIONS),
+                )?,
+                max_concurrent_batches: positive(
+                    "max_concurrent_batches",
+                    self.max_concurrent_batches.unwrap_or(DEFAULT_MAX_CONCURRENT_BATCHES),
                 )?,
             },
             queue: QueueSettings {

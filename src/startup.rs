@@ -45,6 +45,7 @@ impl Application {
         tracing::info!(db = %settings.db.display(), ?pragmas, "database open");
         crate::worker::checkpoints::prepare(&pool, &settings.checkpoints.dir).await?;
         let worker_pool = crate::db::open_for_workers(&settings.db, settings.workers).await?;
+        let batch_slots = settings.limits.max_concurrent_batches;
         let state = AppState {
             pool,
             runner,
@@ -54,6 +55,7 @@ impl Application {
             wake: Arc::new(Notify::new()),
             admission: Arc::new(tokio::sync::Semaphore::new(api::MAX_CONCURRENT_REQUESTS)),
             statistics_admission: Arc::new(tokio::sync::Semaphore::new(api::MAX_CONCURRENT_STATISTICS)),
+            batch_admission: Arc::new(tokio::sync::Semaphore::new(batch_slots)),
         };
         Ok(Self { listener, state, worker_pool, connections })
     }

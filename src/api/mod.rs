@@ -39,6 +39,8 @@ pub struct AppState {
     pub admission: Arc<tokio::sync::Semaphore>,
     /// Statistics being computed, at most [`MAX_CONCURRENT_STATISTICS`].
     pub statistics_admission: Arc<tokio::sync::Semaphore>,
+    /// Batches being read, checked and stored, at most `limits.max_concurrent_batches`.
+    pub batch_admission: Arc<tokio::sync::Semaphore>,
 }
 
 /// Requests answered at once. A job lookup holds a connection for well under a millisecond,
@@ -69,14 +71,40 @@ async fn admit(
     }
 }
 
+/// How long a batch waits for a slot (`max_concurrent_batches`) before it is answered 503.
+pub const BATCH_SLOT_WAIT: std::time::Duration = std::time::Duration::from_secs(30);
+
+/// Admits a batch when one of the `max_concurrent_batches` slots is free (waiting up to
+/// [`BATCH_SLOT_WAIT`]), before its body is read: what a batch costs in memory while it is
+/// parsed, checked and stored (ARCHITECTURE.md, "Memory per request") is held by at most that
+/// many at once, while waiting ones hold only their connection.
+async fn admit_batch(
+    axum::extract::State(slots): axum::extract::State<Arc<tokio::sync::Semaphore>>,
+    req: axum::extract::Request,
+    next: axum::middleware::Next,
+) -> axum::response::Response {
+    use axum::response::IntoResponse;
+    match tokio::time::timeout(BATCH_SLOT_WAIT, slots.acquire_owned()).await {
+        Ok(Ok(permit)) => {
+            let response = next.run(req).await;
+            drop(permit);
+            response
+        }
+        _ => error::ApiError::Overloaded.into_response(),
+    }
+}
+
 /// The router with its error fallbacks, body limit and deadline, token check, admission and
-/// request log. The body is read (`server::read_body`) after the token check, so a caller
-/// without a token cannot make the server hold a body, and after admission.
+/// request log. A body is read (`server::read_body`, on the routes that take one) after the
+/// token check, so a caller without a token cannot make the server hold a body, and a batch's
+/// after its slot.
 pub fn router(state: AppState) -> Router {
     let limit = state.settings.limits.max_body_bytes;
     let body = server::BodyRead { timeout: state.settings.limits.body_timeout, limit };
+    let read_body = || axum::middleware::from_fn_with_state(body, server::read_body);
+    let batch_slot = axum::middleware::from_fn_with_state(state.batch_admission.clone(), admit_batch);
     Router::new()
-        .route("/v1/batches", post(routes::create_batch))
+        .route("/v1/batches", post(routes::create_batch).layer(read_body()).layer(batch_slot))
         .route("/v1/batches/{id}", get(routes::get_batch).delete(routes::cancel_batch))
         .route("/v1/jobs", get(routes::list_jobs))
         .route("/v1/jobs/{id}", get(routes::get_job).delete(routes::cancel_job))
@@ -84,7 +112,7 @@ pub fn router(state: AppState) -> Router {
         .route("/v1/jobs/{id}/files", get(files::list_files))
         .route("/v1/jobs/{id}/files/{name}", get(files::get_file))
         .route("/v1/results", get(listing::list_results))
-        .route("/v1/evaluate", post(routes::evaluate))
+        .route("/v1/evaluate", post(routes::evaluate).layer(read_body()))
         .route("/v1/statistics", get(routes::statistics))
         .route("/v1/openapi.json", get(routes::openapi))
         .route("/healthz", get(routes::healthz))
@@ -92,7 +120,6 @@ pub fn router(state: AppState) -> Router {
         .fallback(routes::no_route)
         .method_not_allowed_fallback(routes::method_not_allowed)
         .layer(DefaultBodyLimit::max(limit))
-        .layer(axum::middleware::from_fn_with_state(body, server::read_body))
         .layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token))
         .layer(axum::middleware::from_fn_with_state(state.clone(), admit))
         .layer(axum::middleware::from_fn(crate::telemetry::log_request))

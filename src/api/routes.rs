@@ -8,7 +8,7 @@ use super::error::{ApiError, ErrorBody};
 use super::extract::{IdPath, JsonBody, Query};
 use super::statistics::{self, Statistics};
 use super::AppState;
-use crate::db::batches::{self, NewBatch, NewJob, Submission};
+use crate::db::batches::{self, NewBatch, NewJob, NewResult, Submission};
 use crate::db::jobs::{self, Cancel, JobStatus, ListFilter};
 use crate::db::results;
 use crate::worker::runner::{Evaluation, Model, RecordError, ResultSummary, RunSettings, ValidatedRecord};
@@ -103,8 +103,8 @@ fn plan_jobs(
             }
         };
         let (status, result) = match runner.evaluate(&v, run) {
-            Ok(Evaluation::NoContact(r)) => (JobStatus::NoContact, Some(r)),
-            Ok(Evaluation::Answered(r)) => (JobStatus::Done, Some(r)),
+            Ok(Evaluation::NoContact(r)) => (JobStatus::NoContact, Some(NewResult::of(&r))),
+            Ok(Evaluation::Answered(r)) => (JobStatus::Done, Some(NewResult::of(&r))),
             Ok(Evaluation::NeedsRun) => (JobStatus::Queued, None),
             Err(reason) => {
                 // Every record is still evaluated, so the 422 lists every problem at once.
@@ -114,7 +114,7 @@ fn plan_jobs(
         };
         let id = Uuid::now_v7();
         job_of.insert(index, id);
-        jobs.push(NewJob { id, encounter_id, record: v.record, status, result });
+        jobs.push(NewJob { id, encounter_id, record: v.record.to_string(), status, result });
     }
     if !errors.is_empty() {
         return Err(errors);
@@ -210,8 +210,13 @@ pub async fn create_batch(
     let runner = state.runner.clone();
     let encounters = req.encounters;
     let planned_run = run.clone();
+    // The body and the parsed records go as soon as they are used: what a batch holds while
+    // it is planned and stored is its jobs' text (ARCHITECTURE.md, "Memory per request").
+    let body_sha256 = body_digest(&bytes);
+    drop(bytes);
     let planned = tokio::task::spawn_blocking(move || {
         let validated = runner.validate(&encounters)?;
+        drop(encounters);
         plan_jobs(validated, &planned_run, runner.as_ref())
     })
     .await
@@ -224,7 +229,7 @@ pub async fn create_batch(
         campaign: req.campaign,
         run,
         idempotency_key: key,
-        body_sha256: body_digest(&bytes),
+        body_sha256,
         warnings: warnings.clone(),
     };
     match batches::submit(&state.pool, &batch, &new_jobs, &record_jobs, limits.max_queue).await? {

@@ -78,6 +78,9 @@ pub struct ServeArgs {
     /// Connections served at once, capped below the open-file limit [default: 4096].
     #[arg(long, env = "COLLIDE_MAX_CONNECTIONS")]
     pub max_connections: Option<usize>,
+    /// Batches read, checked and stored at once; more wait for a slot [default: 2].
+    #[arg(long, env = "COLLIDE_MAX_CONCURRENT_BATCHES")]
+    pub max_concurrent_batches: Option<usize>,
     /// Seconds a running job's lease lasts without renewal [default: 15].
     #[arg(long, env = "COLLIDE_LEASE_SECONDS")]
     pub lease_seconds: Option<f64>,
@@ -123,6 +126,7 @@ impl ServeArgs {
             header_timeout_seconds: self.header_timeout_seconds,
             body_timeout_seconds: self.body_timeout_seconds,
             max_connections: self.max_connections,
+            max_concurrent_batches: self.max_concurrent_batches,
             lease_seconds: self.lease_seconds,
             max_attempts: self.max_attempts,
             checkpoint_dir: self.checkpoint_dir.clone(),

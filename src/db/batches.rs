@@ -20,14 +20,34 @@ pub struct NewBatch {
     pub warnings: Vec<String>,
 }
 
-/// One job of a new batch: queued, or answered at submission with its result.
+/// One job of a new batch: queued, or answered at submission with its result. Record and
+/// result are held as the text they are stored as, not as JSON trees (several times larger):
+/// a batch of 10,000 answered records holds this many until its transaction.
 #[derive(Clone, Debug)]
 pub struct NewJob {
     pub id: Uuid,
     pub encounter_id: String,
-    pub record: serde_json::Value,
+    pub record: String,
     pub status: JobStatus,
-    pub result: Option<serde_json::Value>,
+    pub result: Option<NewResult>,
+}
+
+/// A result as stored: its text, and its summary row (`result_summaries`) when it has one.
+#[derive(Clone, Debug)]
+pub struct NewResult {
+    pub text: String,
+    pub model: Option<String>,
+    pub summary: Option<super::results::SummaryRow>,
+}
+
+impl NewResult {
+    pub fn of(result: &serde_json::Value) -> Self {
+        Self {
+            text: result.to_string(),
+            model: result.get("model").and_then(|m| m.as_str()).map(str::to_owned),
+            summary: super::results::SummaryRow::of(result),
+        }
+    }
 }
 
 /// What became of a submission.
@@ -119,7 +139,7 @@ pub async fn submit(
         .bind(job.id.to_string())
         .bind(batch.id.to_string())
         .bind(&job.encounter_id)
-        .bind(job.record.to_string())
+        .bind(&job.record)
         .bind(job.status.as_str())
         .bind(if finished.is_some() { 1.0 } else { 0.0 })
         .bind(now)
@@ -130,12 +150,18 @@ pub async fn submit(
         if let Some(result) = &job.result {
             sqlx::query("INSERT INTO results (job_id, result, created_at) VALUES (?, ?, ?)")
                 .bind(job.id.to_string())
-                .bind(result.to_string())
+                .bind(&result.text)
                 .bind(now)
                 .execute(&mut *tx)
                 .await?;
-            if job.status == JobStatus::Done {
-                super::results::insert_summary(&mut tx, &job.id.to_string(), result).await?;
+            if let (JobStatus::Done, Some(row)) = (job.status, &result.summary) {
+                super::results::insert_summary_row(
+                    &mut tx,
+                    &job.id.to_string(),
+                    result.model.as_deref(),
+                    row,
+                )
+                .await?;
             }
         }
     }

@@ -63,14 +63,26 @@ pub async fn insert_summary(
     job: &str,
     result: &serde_json::Value,
 ) -> sqlx::Result<()> {
-    let Some(row) = SummaryRow::of(result) else { return Ok(()) };
+    match SummaryRow::of(result) {
+        Some(row) => insert_summary_row(tx, job, result.get("model").and_then(|m| m.as_str()), &row).await,
+        None => Ok(()),
+    }
+}
+
+/// Writes a summary row made before (`SummaryRow::of`), with the model that answered.
+pub async fn insert_summary_row(
+    tx: &mut sqlx::SqliteConnection,
+    job: &str,
+    model: Option<&str>,
+    row: &SummaryRow,
+) -> sqlx::Result<()> {
     sqlx::query(
         "INSERT INTO result_summaries (job_id, model, outcome_class, v_over_v_esc, impact_angle_deg,
              water_retention, largest_fraction, q_r_over_q_star_rd, ls12_largest_fraction, fragments)
          VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
     )
     .bind(job)
-    .bind(result.get("model").and_then(|m| m.as_str()))
+    .bind(model)
     .bind(&row.outcome_class)
     .bind(row.v_over_v_esc)
     .bind(row.impact_angle_deg)

@@ -44,12 +44,15 @@ pub struct EncounterRunner {
     max_particles: usize,
 }
 
-/// A validated record as the service stores it: the record as posted and its place in the
-/// batch.
+/// A validated record as the service stores it: the record as posted without the keys the
+/// schema does not know, their warnings, and its place in the batch. (Records stored before
+/// the keys were dropped still hold them, and their warnings are made again from them.)
 #[derive(Debug, Serialize, Deserialize)]
 struct StoredRecord {
     index: usize,
     record: Value,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    unknown_keys: Vec<Warning>,
 }
 
 /// `records[3].bodies[1].x[2]` (the coupling's path from the batch) as the API's JSON pointer
@@ -160,8 +163,19 @@ impl EncounterRunner {
             let list: Vec<String> = errors.iter().map(ToString::to_string).collect();
             format!("the stored record no longer validates: {}", list.join("; "))
         })?;
-        Ok((spec, raw.unknown_keys(stored.index)))
+        let mut warnings = stored.unknown_keys;
+        warnings.extend(raw.unknown_keys(stored.index));
+        Ok((spec, warnings))
     }
+}
+
+/// The record as stored: without its unknown keys, which become the stored warnings.
+fn stored_record(index: usize, record: &Value) -> Value {
+    let raw = EncounterRecord::deserialize(record).expect("a record that validated parses");
+    let unknown_keys = raw.unknown_keys(index);
+    let record = serde_json::to_value(raw.without_unknown_keys()).expect("a record serialises");
+    serde_json::to_value(StoredRecord { index, record, unknown_keys })
+        .expect("a record and an index serialise")
 }
 
 impl JobRunner for EncounterRunner {
@@ -176,11 +190,7 @@ impl JobRunner for EncounterRunner {
             .map(|spec| ValidatedRecord {
                 id: spec.id.clone(),
                 derived_id: encounter_id(spec),
-                record: serde_json::to_value(StoredRecord {
-                    index: spec.index,
-                    record: records[spec.index].clone(),
-                })
-                .expect("a record and an index serialise"),
+                record: stored_record(spec.index, &records[spec.index]),
                 duplicate_of: batch.duplicates.iter().find(|d| d.index == spec.index).map(|d| d.duplicate_of),
                 warnings: batch
                     .warnings

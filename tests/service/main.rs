@@ -11,6 +11,7 @@ mod encounter;
 mod invalid_input;
 mod listing;
 mod load;
+mod memory;
 mod poison;
 mod queue;
 mod recovery;

@@ -23,7 +23,7 @@ async fn batch_of(pool: &sqlx::SqlitePool, n: usize) -> Vec<String> {
         .map(|i| NewJob {
             id: Uuid::now_v7(),
             encounter_id: format!("e{i}"),
-            record: serde_json::json!({"i": i}),
+            record: serde_json::json!({"i": i}).to_string(),
             status: JobStatus::Queued,
             result: None,
         })

@@ -77,6 +77,11 @@ impl Server {
         Self::start_with(db, args, "info,sqlx=warn")
     }
 
+    /// The server's process id.
+    pub fn pid(&self) -> u32 {
+        self.child.as_ref().expect("the server runs").id()
+    }
+
     pub fn url(&self, path: &str) -> String {
         format!("{}{path}", self.base)
     }

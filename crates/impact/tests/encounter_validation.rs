@@ -357,6 +357,42 @@ fn unknown_keys_are_warned_with_their_paths() {
     assert!(batch.warnings.iter().all(|w| w.message == "unknown key, ignored"));
 }
 
+/// A long unknown key is cut in its warning; the record without unknown keys keeps every
+/// known field; ids and body names longer than 256 characters are refused.
+#[test]
+fn unknown_keys_cost_nothing_once_warned_and_names_are_bounded() {
+    let mut v = base();
+    let long = "k".repeat(10_000);
+    v[long.as_str()] = json!("x".repeat(1000));
+    v["bodies"][0]["colour"] = json!("red");
+    let batch = parse_batch(&v.to_string()).unwrap();
+    assert_eq!(
+        batch.warnings[0].path.chars().count(),
+        "records[0].".len() + 64 + 1,
+        "{}",
+        batch.warnings[0].path
+    );
+    assert!(batch.warnings[0].path.ends_with('…'));
+    let raw: EncounterRecord = serde_json::from_value(v.clone()).unwrap();
+    let stripped = serde_json::to_value(raw.clone().without_unknown_keys()).unwrap();
+    assert!(stripped.get(long.as_str()).is_none() && stripped["bodies"][0].get("colour").is_none());
+    let mut known = v.clone();
+    known.as_object_mut().unwrap().remove(long.as_str());
+    known["bodies"][0].as_object_mut().unwrap().remove("colour");
+    let again: EncounterRecord = serde_json::from_value(stripped).unwrap();
+    assert_eq!(validate(0, &again).unwrap(), validate(0, &serde_json::from_value(known).unwrap()).unwrap());
+    one_error(
+        |r| r["id"] = json!("i".repeat(257)),
+        "records[0].id",
+        "must be at most 256 characters (got 257)",
+    );
+    one_error(
+        |r| r["bodies"][1]["name"] = json!("n".repeat(300)),
+        "records[0].bodies[1].name",
+        "must be at most 256 characters (got 300)",
+    );
+}
+
 #[test]
 fn batch_shapes() {
     let r = base().to_string();

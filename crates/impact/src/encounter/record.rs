@@ -194,9 +194,17 @@ pub struct Warning {
     pub message: String,
 }
 
+/// The longest unknown key a warning repeats; a longer one is cut (with `…`), so a record
+/// cannot make its warnings larger than itself.
+pub const MAX_WARNED_KEY_CHARS: usize = 64;
+
 fn unknown_keys(out: &mut Vec<Warning>, index: Option<usize>, prefix: &str, keys: &BTreeMap<String, Value>) {
     for key in keys.keys() {
-        let path = if prefix.is_empty() { key.clone() } else { format!("{prefix}.{key}") };
+        let key = match key.char_indices().nth(MAX_WARNED_KEY_CHARS) {
+            Some((cut, _)) => format!("{}…", &key[..cut]),
+            None => key.clone(),
+        };
+        let path = if prefix.is_empty() { key } else { format!("{prefix}.{key}") };
         out.push(Warning { index, path, message: "unknown key, ignored".to_string() });
     }
 }
@@ -235,6 +243,33 @@ impl EncounterRecord {
             }
         }
         out
+    }
+
+    /// The record without the keys the schema does not know, at every level: what a store
+    /// keeps, so that ignored keys cost nothing after their warnings are made.
+    pub fn without_unknown_keys(mut self) -> Self {
+        self.unknown.clear();
+        if let Some(Lenient::Valid(RawUnits::Named(names))) = &mut self.units {
+            names.unknown.clear();
+        }
+        if let Some(Lenient::Valid(scales)) = &mut self.unit_si {
+            scales.unknown.clear();
+        }
+        if let Some(Lenient::Valid(bodies)) = &mut self.bodies {
+            for body in bodies.iter_mut() {
+                if let Lenient::Valid(body) = body {
+                    body.unknown.clear();
+                    if let Some(Lenient::Valid(layers)) = &mut body.layers {
+                        for layer in layers.iter_mut() {
+                            if let Lenient::Valid(layer) = layer {
+                                layer.unknown.clear();
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        self
     }
 }
 

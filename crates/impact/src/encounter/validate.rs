@@ -507,6 +507,10 @@ fn check_ranges(e: &mut Errors, rel: &str, b: &BodySpec) {
     within(e, &format!("{rel}.v"), "the speed", b.v.norm(), RANGE_SPEED);
 }
 
+/// The longest record id or body name: ids and names are repeated in every answer (the
+/// encounter id joins both names), so a long one would make answers far larger than records.
+pub const MAX_NAME_CHARS: usize = 256;
+
 /// Validates the `index`-th record of a batch.
 pub fn validate(index: usize, record: &EncounterRecord) -> Result<ImpactSpec, Vec<FieldError>> {
     let mut e = Errors { index, prefix: format!("records[{index}]"), list: Vec::new() };
@@ -515,6 +519,13 @@ pub fn validate(index: usize, record: &EncounterRecord) -> Result<ImpactSpec, Ve
         record.id.as_ref().and_then(|id| match e.typed("id", id, "a string or an unsigned integer")? {
             RawId::Text(s) if s.is_empty() => {
                 e.push("id", "must not be empty (leave it out instead)");
+                None
+            }
+            RawId::Text(s) if s.chars().count() > MAX_NAME_CHARS => {
+                e.push(
+                    "id",
+                    format!("must be at most {MAX_NAME_CHARS} characters (got {})", s.chars().count()),
+                );
                 None
             }
             RawId::Text(s) => Some(s.clone()),
@@ -668,6 +679,12 @@ fn validate_body(e: &mut Errors, cx: &mut Context, rel: &str, body: &RawBody) ->
     let name = body.name.as_ref().and_then(|n| e.typed(&field("name"), n, "a string")).and_then(|n| {
         if n.is_empty() {
             e.push(&field("name"), "must not be empty");
+            None
+        } else if n.chars().count() > MAX_NAME_CHARS {
+            e.push(
+                &field("name"),
+                format!("must be at most {MAX_NAME_CHARS} characters (got {})", n.chars().count()),
+            );
             None
         } else {
             Some(n.clone())
