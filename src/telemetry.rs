@@ -15,16 +15,44 @@ use tracing_subscriber::EnvFilter;
 pub const DEFAULT_LOG: &str = "info,sqlx=warn";
 
 /// Installs the global subscriber with `filter` (`tracing_subscriber` directives).
+///
+/// Logging never decides a response: lines go to [`Stderr`], which drops a line it cannot write
+/// (a full disk, a closed pipe) and counts it, and the subscriber's own report of a failed write
+/// is off, since it is an `eprintln!` to the same stderr, which panics when that write fails
+/// too, and the panic would drop the request's response after its work was done.
 pub fn init(filter: Option<&str>) -> anyhow::Result<()> {
     let filter =
         EnvFilter::try_new(filter.unwrap_or(DEFAULT_LOG)).map_err(|e| anyhow::anyhow!("--log: {e}"))?;
     let ansi = std::io::IsTerminal::is_terminal(&std::io::stderr());
     tracing_subscriber::fmt()
         .with_env_filter(filter)
-        .with_writer(std::io::stderr)
+        .with_writer(|| Stderr)
         .with_ansi(ansi)
+        .log_internal_errors(false)
         .try_init()
         .map_err(|e| anyhow::anyhow!("installing the log subscriber: {e}"))
+}
+
+/// Log lines that could not be written, since the start of the process (`/metrics`:
+/// `collide_log_lines_dropped_total`). A process-wide count because the log is process-wide.
+pub static LOG_LINES_DROPPED: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// The log's writer: stderr, where a line that cannot be written is dropped and counted
+/// instead of failing (the subscriber writes each event in one `write_all`).
+pub struct Stderr;
+
+impl std::io::Write for Stderr {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        if std::io::stderr().write_all(buf).is_err() {
+            LOG_LINES_DROPPED.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        }
+        Ok(buf.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        let _ = std::io::stderr().flush();
+        Ok(())
+    }
 }
 
 /// One log line per request: method, route (not the raw path, which holds ids only as the
@@ -99,6 +127,11 @@ impl Metrics {
         let _ = writeln!(out, "{name}_bucket{{le=\"+Inf\"}} {}", h.count);
         let _ = writeln!(out, "{name}_sum {}", h.sum);
         let _ = writeln!(out, "{name}_count {}", h.count);
+        let name = "collide_log_lines_dropped_total";
+        let dropped = LOG_LINES_DROPPED.load(std::sync::atomic::Ordering::Relaxed);
+        let _ =
+            writeln!(out, "# HELP {name} Log lines that could not be written (a full disk, a closed pipe).");
+        let _ = writeln!(out, "# TYPE {name} counter\n{name} {dropped}");
         out
     }
 }

@@ -1,6 +1,7 @@
 //! Settings from the environment and a config file reach the server.
 
 use crate::support::*;
+use serde_json::json;
 use std::io::{BufRead, BufReader};
 use std::process::{Child, Command, Stdio};
 
@@ -69,4 +70,30 @@ async fn a_corrupt_database_is_refused_at_start_and_a_sound_one_reports_it_takes
     std::fs::write(&db, &bytes).unwrap();
     let err = refused(&["--bind", "127.0.0.1:0", "--db", db.to_str().unwrap()]);
     assert!(err.contains("is corrupt (PRAGMA quick_check:"), "{err}");
+}
+
+/// Logging never decides a response: with stderr on a full device (/dev/full: every write
+/// fails with ENOSPC) a batch is answered 202 and stored once, reads answer, and the lost log
+/// lines are counted in /metrics.
+#[tokio::test]
+async fn a_log_that_cannot_be_written_drops_lines_and_every_request_is_answered() {
+    let dir = scratch();
+    let mut command = Server::command(&db_path(&dir), Runner::StandIn, &["--workers", "1"], "info");
+    command.stderr(std::fs::OpenOptions::new().write(true).open("/dev/full").expect("Linux's /dev/full"));
+    let server = Server::spawn(command);
+    let c = client();
+    let body = json!({"encounters": [record(0)], "run": {"model": "scaling-law"}});
+    let (status, created) = post_batch(&c, &server, &body).await;
+    assert_eq!(status, 202, "{created}");
+    let id = job_ids(&created).remove(0);
+    assert_eq!(status_of(&c, &server, &id).await, "done");
+    let jobs = get_json(&c, &server.url("/v1/jobs")).await;
+    assert_eq!(jobs["jobs"].as_array().map(Vec::len), Some(1), "stored once: {jobs}");
+    let metrics = c.get(server.url("/metrics")).send().await.unwrap().text().await.unwrap();
+    let dropped: u64 = metrics
+        .lines()
+        .find_map(|l| l.strip_prefix("collide_log_lines_dropped_total "))
+        .and_then(|n| n.parse().ok())
+        .expect("the counter in /metrics");
+    assert!(dropped >= 3, "the start-up and request lines were dropped and counted: {dropped}");
 }

@@ -51,13 +51,10 @@ impl Server {
         command
     }
 
-    /// Spawns `command` and waits for its `{"listening": ADDR}` line.
+    /// Spawns `command` and waits for its `{"listening": ADDR}` line (stderr is the test's
+    /// unless the command redirects it).
     pub fn spawn(mut command: Command) -> Server {
-        let mut child = command
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("the collide binary starts");
+        let mut child = command.stdout(Stdio::piped()).spawn().expect("the collide binary starts");
         let mut line = String::new();
         BufReader::new(child.stdout.take().expect("stdout is piped"))
             .read_line(&mut line)
