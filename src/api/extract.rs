@@ -39,8 +39,13 @@ impl<S: Send + Sync, T: DeserializeOwned> FromRequest<S> for JsonBody<T> {
         })?;
         let mut de = serde_json::Deserializer::from_slice(&bytes);
         let value = serde_path_to_error::deserialize(&mut de).map_err(|e| {
-            let pointer = pointer(&e.path().to_string());
+            let mut pointer = pointer(&e.path().to_string());
             let e = e.into_inner();
+            // A missing field is at fault where it should have been, not at its parent.
+            if let Some(name) = missing_field(&e.to_string()) {
+                pointer.push('/');
+                pointer.push_str(&name.replace('~', "~0").replace('/', "~1"));
+            }
             match e.classify() {
                 serde_json::error::Category::Data => {
                     ApiError::InvalidBody(format!("{pointer}: {}", without_position(&e.to_string())))
@@ -72,6 +77,11 @@ fn pointer(path: &str) -> String {
         }
     }
     out
+}
+
+/// The field serde names in "missing field `name`".
+fn missing_field(message: &str) -> Option<&str> {
+    message.strip_prefix("missing field `")?.split_once('`').map(|(name, _)| name)
 }
 
 /// serde_json's message without its " at line L column C": the pointer says where.
@@ -109,7 +119,7 @@ impl<S: Send + Sync> FromRequestParts<S> for IdPath {
 
 #[cfg(test)]
 mod tests {
-    use super::{pointer, without_position};
+    use super::{missing_field, pointer, without_position};
 
     #[test]
     fn serde_paths_become_json_pointers() {
@@ -117,6 +127,8 @@ mod tests {
         assert_eq!(pointer("encounters[3]"), "/encounters/3");
         assert_eq!(pointer("a[1][2].b"), "/a/1/2/b");
         assert_eq!(pointer("."), "");
+        assert_eq!(missing_field("missing field `encounters` at line 1 column 2"), Some("encounters"));
+        assert_eq!(missing_field("invalid type: null"), None);
         assert_eq!(
             without_position("invalid type: string \"x\", expected u64 at line 1 column 37"),
             "invalid type: string \"x\", expected u64"

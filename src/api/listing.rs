@@ -18,8 +18,7 @@ use serde_json::value::RawValue;
 use utoipa::{IntoParams, ToSchema};
 use uuid::Uuid;
 
-const DEFAULT_PAGE: u32 = 100;
-const MAX_PAGE: u32 = 1000;
+use super::{DEFAULT_PAGE, MAX_PAGE};
 /// Rows fetched per query while streaming JSON lines or CSV: bounds what the server holds at
 /// once to this many results, whatever the scope's size.
 const STREAM_PAGE: u32 = 200;
@@ -219,7 +218,8 @@ fn stream(state: &AppState, scope: Listing, format: ResultsFormat) -> Body {
 #[utoipa::path(get, path = "/v1/results", tag = "jobs", params(ResultsQuery),
     responses(
         (status = 200, description = "A page (`format=json`), or every answer as JSON lines \
-            (`application/x-ndjson`, one RecordResult a line) or CSV (`text/csv`)", body = ResultPage),
+            (`application/x-ndjson`, one RecordResult a line) or CSV (`text/csv`)",
+            content((ResultPage = "application/json"), (String = "application/x-ndjson"), (String = "text/csv"))),
         (status = 400, body = super::error::ErrorBody),
         (status = 404, description = "No such batch", body = super::error::ErrorBody)))]
 pub async fn list_results(

@@ -43,6 +43,12 @@ pub struct AppState {
     pub batch_admission: Arc<tokio::sync::Semaphore>,
 }
 
+/// A page of a listing: `limit` is 1 to `MAX_PAGE`, `DEFAULT_PAGE` when not given.
+pub const DEFAULT_PAGE: u32 = 100;
+pub const MAX_PAGE: u32 = 1000;
+/// The longest Idempotency-Key.
+pub const MAX_IDEMPOTENCY_KEY: usize = 255;
+
 /// Requests answered at once. A job lookup holds a connection for well under a millisecond,
 /// so hundreds can wait their turn; beyond this many the server sheds with 503 `overloaded`
 /// and Retry-After instead of queueing without end (it stays below the usual 1024-file limit).

@@ -31,9 +31,7 @@ fn body_digest(bytes: &[u8]) -> String {
 }
 
 /// The longest Idempotency-Key accepted.
-const MAX_IDEMPOTENCY_KEY: usize = 255;
-const DEFAULT_PAGE: u32 = 100;
-const MAX_PAGE: u32 = 1000;
+use super::{DEFAULT_PAGE, MAX_IDEMPOTENCY_KEY, MAX_PAGE};
 
 fn json_text(status: StatusCode, text: String) -> Response {
     (status, [(header::CONTENT_TYPE, "application/json")], text).into_response()
@@ -106,9 +104,9 @@ fn plan_jobs(
             Ok(Evaluation::NoContact(r)) => (JobStatus::NoContact, Some(NewResult::of(&r))),
             Ok(Evaluation::Answered(r)) => (JobStatus::Done, Some(NewResult::of(&r))),
             Ok(Evaluation::NeedsRun) => (JobStatus::Queued, None),
-            Err(reason) => {
+            Err(r) => {
                 // Every record is still evaluated, so the 422 lists every problem at once.
-                errors.push(RecordError { index, path: String::new(), reason });
+                errors.push(RecordError { index, path: r.path, reason: r.reason });
                 continue;
             }
         };
@@ -172,7 +170,7 @@ async fn batch_answer(
         (status = 400, description = "Malformed JSON", body = ErrorBody),
         (status = 401, description = "Missing or wrong token", body = ErrorBody),
         (status = 409, description = "Idempotency-Key reused with another body", body = ErrorBody),
-        (status = 413, description = "Body or batch too large", body = ErrorBody),
+        (status = 413, description = "Body too large", body = ErrorBody),
         (status = 415, description = "Not JSON", body = ErrorBody),
         (status = 422, description = "Invalid records (nothing stored)", body = ErrorBody),
         (status = 503, description = "Queue full (see Retry-After)", body = ErrorBody)))]
@@ -199,10 +197,10 @@ pub async fn create_batch(
         return Err(ApiError::InvalidBody("/encounters: at least one record is needed".into()));
     }
     if req.encounters.len() > limits.max_encounters_per_batch {
-        return Err(ApiError::TooLarge(format!(
-            "the batch has {} encounters; this server takes at most {} per batch",
-            req.encounters.len(),
-            limits.max_encounters_per_batch
+        return Err(ApiError::InvalidBody(format!(
+            "/encounters: this server takes at most {} records per batch (got {})",
+            limits.max_encounters_per_batch,
+            req.encounters.len()
         )));
     }
     let run = req.run.unwrap_or_default();
@@ -451,9 +449,7 @@ pub async fn evaluate(
     let run = RunSettings { model: Model::ScalingLaw, ..RunSettings::default() };
     let answer = tokio::task::spawn_blocking(move || {
         let v = runner.validate(std::slice::from_ref(&record))?.remove(0);
-        runner
-            .evaluate(&v, &run)
-            .map_err(|reason| vec![RecordError { index: 0, path: String::new(), reason }])
+        runner.evaluate(&v, &run).map_err(|r| vec![RecordError { index: 0, path: r.path, reason: r.reason }])
     })
     .await
     .map_err(|e| ApiError::Internal(anyhow::anyhow!("evaluating panicked: {e}")))?
@@ -540,8 +536,8 @@ pub async fn metrics(State(state): State<AppState>) -> Result<Response, ApiError
 /// This document.
 #[utoipa::path(get, path = "/v1/openapi.json", tag = "operations",
     responses((status = 200, description = "The OpenAPI 3.1 document", body = Object)))]
-pub async fn openapi() -> Response {
-    json_text(StatusCode::OK, super::openapi::document())
+pub async fn openapi(State(state): State<AppState>) -> Response {
+    json_text(StatusCode::OK, super::openapi::document(&state.settings))
 }
 
 pub async fn no_route(uri: axum::http::Uri) -> ApiError {

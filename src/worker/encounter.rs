@@ -19,7 +19,7 @@
 
 use super::checkpoints;
 use super::runner::{
-    Evaluation, JobFailure, JobInput, JobRunner, Model, RecordError, ResultSummary, RunSettings,
+    Evaluation, JobFailure, JobInput, JobRunner, Model, RecordError, Rejection, ResultSummary, RunSettings,
     ValidatedRecord,
 };
 use impact::coupling::{
@@ -209,13 +209,21 @@ impl JobRunner for EncounterRunner {
         })
     }
 
-    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Result<Evaluation, String> {
-        let (spec, warnings) = Self::stored_spec(&record.record)?;
-        match plan(&spec, &self.options(run)).map_err(|e| e.to_string())? {
+    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Result<Evaluation, Rejection> {
+        let whole = |reason: String| Rejection { path: String::new(), reason };
+        let (spec, warnings) = Self::stored_spec(&record.record).map_err(whole)?;
+        let planned = plan(&spec, &self.options(run)).map_err(|e| match e {
+            // The two bodies' states and sizes decide the geometry.
+            CouplingError::Geometry(_) | CouplingError::NoContact => {
+                Rejection { path: "/bodies".into(), reason: e.to_string() }
+            }
+            other => whole(other.to_string()),
+        })?;
+        match planned {
             Plan::Sph(_) => Ok(Evaluation::NeedsRun),
             Plan::Answered(mut result) => {
                 result.add_record_warnings(&warnings);
-                let value = result_json(&result)?;
+                let value = result_json(&result).map_err(whole)?;
                 Ok(if result.outcome.class == EncounterClass::NoContact {
                     Evaluation::NoContact(value)
                 } else {

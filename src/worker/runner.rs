@@ -96,6 +96,14 @@ pub struct ValidatedRecord {
     pub warnings: Vec<String>,
 }
 
+/// Why a valid record cannot be answered under the batch's settings, and where in the record
+/// the cause lies (a JSON pointer: `/bodies` for a geometry the coupling rejects).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Rejection {
+    pub path: String,
+    pub reason: String,
+}
+
 /// One problem with one record: `path` is a JSON pointer inside the record.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize, ToSchema)]
 pub struct RecordError {
@@ -198,7 +206,7 @@ pub trait JobRunner: Send + Sync + 'static {
     /// under [`Model::ScalingLaw`]. An error is a reason the record cannot be answered under
     /// these settings at all (a geometry the coupling rejects): the batch is refused with it,
     /// as for an invalid record.
-    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Result<Evaluation, String>;
+    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Result<Evaluation, Rejection>;
 
     /// Runs one job on the calling thread's rayon pool. `progress` takes the fraction done
     /// (0–1) and answers [`ControlFlow::Break`] when the run must stop; call it every step.

@@ -19,8 +19,8 @@
 //! panic (`panic`, retried up to max_attempts): it is how the tests make poison jobs.
 
 use super::runner::{
-    AnsweredBy, Evaluation, JobFailure, JobInput, JobRunner, Model, RecordError, ResultSummary, RunSettings,
-    ValidatedRecord,
+    AnsweredBy, Evaluation, JobFailure, JobInput, JobRunner, Model, RecordError, Rejection, ResultSummary,
+    RunSettings, ValidatedRecord,
 };
 use impact::statistics::{leinhardt_stewart, Collision, OutcomeClass};
 use rayon::prelude::*;
@@ -363,7 +363,7 @@ impl JobRunner for StandInRunner {
         Ok(())
     }
 
-    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Result<Evaluation, String> {
+    fn evaluate(&self, record: &ValidatedRecord, run: &RunSettings) -> Result<Evaluation, Rejection> {
         let r = Record::from_validated(&record.record);
         Ok(match r.geometry() {
             Geometry::Miss { reason } => Evaluation::NoContact(json!({

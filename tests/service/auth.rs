@@ -55,6 +55,10 @@ async fn with_a_token_every_request_needs_it_except_health_and_the_document() {
     for path in ["/healthz", "/v1/openapi.json"] {
         assert_eq!(c.get(server.url(path)).send().await.unwrap().status(), 200, "{path} stays open");
     }
+    let doc = get_json(&c, &server.url("/v1/openapi.json")).await;
+    assert_eq!(doc["paths"]["/v1/jobs"]["get"]["security"], json!([{"bearer": []}]), "reads need the token");
+    assert_eq!(doc["paths"]["/v1/jobs"]["get"]["responses"]["401"]["description"], "Missing or wrong token");
+    assert!(doc["paths"]["/healthz"]["get"].get("security").is_none());
     let r = c.delete(server.url(&format!("/v1/jobs/{id}"))).send().await.unwrap();
     assert_eq!(r.status(), 401);
     let r = c.delete(server.url(&format!("/v1/jobs/{id}"))).bearer_auth("s3cret-token").send().await.unwrap();

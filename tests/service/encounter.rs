@@ -201,6 +201,15 @@ async fn the_coupling_refuses_invalid_records_and_settings_with_their_paths() {
         post_batch(&c, &server, &json!({"encounters": [tiny_collision()], "run": {"particles": 20}})).await;
     assert_eq!((status, e["error"].as_str()), (422, Some("invalid_body")), "{e}");
     assert!(e["detail"].as_str().unwrap().starts_with("/run/particles"), "{e}");
+    // A valid record whose geometry the coupling rejects names the bodies.
+    // Overlapping and at rest relative to each other: their bound orbit never brings them
+    // apart, so there is no contact to start from.
+    let mut buried = tiny_collision();
+    buried["bodies"][1]["x"] = json!([100e3, 0, 0]);
+    buried["bodies"][1]["v"] = json!([0, 0, 0]);
+    let (status, e) = post_batch(&c, &server, &json!({"encounters": [buried]})).await;
+    assert_eq!((status, e["error"].as_str()), (422, Some("invalid_records")), "{e}");
+    assert_eq!(e["errors"][0]["path"], "/bodies", "{e}");
     assert_eq!(row_counts(&db).await, before, "nothing stored");
 }
 

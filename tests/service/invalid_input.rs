@@ -110,8 +110,8 @@ async fn malformed_wrong_type_unknown_and_oversized_requests_get_their_codes() {
         (
             c.post(server.url("/v1/batches"))
                 .json(&json!({"encounters": (0..6).map(record).collect::<Vec<_>>()})),
-            413,
-            "too_large",
+            422,
+            "invalid_body",
         ),
         (
             c.post(server.url("/v1/batches")).json(

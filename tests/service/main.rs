@@ -6,6 +6,7 @@
 
 mod auth;
 mod cancel;
+mod conformance;
 mod connections;
 mod encounter;
 mod invalid_input;

@@ -212,8 +212,9 @@ async fn every_route_is_in_the_openapi_document_and_health_and_metrics_answer() 
     }
     assert_eq!(documented, routes.len(), "the document has exactly the served routes");
     assert_eq!(doc["components"]["securitySchemes"]["bearer"]["scheme"], "bearer");
-    for (method, path) in routes.iter().filter(|(m, _)| *m != "get") {
-        assert_eq!(doc["paths"][path][method]["security"], json!([{"bearer": []}]), "{method} {path}");
+    // This server takes no tokens, and its document says so: no operation needs one.
+    for (method, path) in &routes {
+        assert!(doc["paths"][path][method].get("security").is_none(), "{method} {path}");
     }
 
     let health = get_json(&c, &server.url("/healthz")).await;

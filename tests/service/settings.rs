@@ -40,7 +40,9 @@ async fn the_environment_and_a_config_file_configure_the_server() {
     let c = client();
     let body = serde_json::json!({"encounters": [record(0), record(1)]});
     let r = c.post(format!("{base}/v1/batches")).json(&body).send().await.unwrap();
-    assert_eq!(r.status(), 413, "the file's limit of one encounter applies");
+    assert_eq!(r.status(), 422, "the file's limit of one encounter applies");
+    let e: serde_json::Value = r.json().await.unwrap();
+    assert_eq!(e["path"], "/encounters", "{e}");
     assert!(db.exists(), "the database is where COLLIDE_DB says");
 }
 
