@@ -9,6 +9,7 @@ mod cancel;
 mod conformance;
 mod connections;
 mod encounter;
+mod fuzz;
 mod invalid_input;
 mod listing;
 mod load;
