@@ -43,8 +43,12 @@ fn schemathesis(python: &PathBuf, server: &Server, token: Option<&str>) -> Strin
         "20261218".to_owned(),
         "--max-examples".to_owned(),
         "60".to_owned(),
+        // One worker: with two, hypothesis (describing its lambdas through Python's `ast`)
+        // once failed in CI with CPython 3.11's "AST constructor recursion depth mismatch",
+        // an error of the tool (its counter is per interpreter, not per thread), not of the
+        // server; one worker has not shown it.
         "--workers".to_owned(),
-        "2".to_owned(),
+        "1".to_owned(),
         "--checks".to_owned(),
         CHECKS.to_owned(),
         "--no-color".to_owned(),
