@@ -453,3 +453,111 @@ async fn an_unphysical_record_is_refused_and_an_unreadable_summary_does_not_brea
         );
     }
 }
+
+/// Under a read flood (300 clients asking for statistics over 2,000 stored results and for
+/// job status, for 30 s) two real SPH jobs running on a 2 s lease keep it: the workers'
+/// claims and heartbeats have their own connections. Both end with one attempt and no
+/// requeue, and their results are exactly what `collide encounter` prints for the records.
+#[tokio::test]
+async fn two_sph_jobs_keep_their_leases_under_a_read_flood_and_match_collide_encounter() {
+    const FLOOD: Duration = Duration::from_secs(30);
+    const CLIENTS: usize = 300;
+    const FLOOD_PARTICLES: u64 = 400;
+    // About 20 s of computing per job on one thread, so both run through most of the flood.
+    const FLOOD_END_TIME_FACTOR: f64 = 96.0;
+    let dir = scratch();
+    let server = Server::start_runner(
+        &db_path(&dir),
+        Runner::Encounter,
+        &["--workers", "2", "--threads-per-job", "1", "--lease-seconds", "2"],
+        "warn",
+    );
+    let c = client();
+    let answered: Vec<Value> = (0..2000)
+        .map(|i| {
+            let mut r = tiny_collision();
+            r["t"] = json!(1000.0 + i as f64);
+            r
+        })
+        .collect();
+    let (status, _) =
+        post_batch(&c, &server, &json!({"encounters": answered, "run": {"model": "scaling-law"}})).await;
+    assert_eq!(status, 202);
+    let records: Vec<Value> = (1..=2)
+        .map(|t| {
+            let mut r = tiny_collision();
+            r["t"] = json!(t as f64);
+            r
+        })
+        .collect();
+    let run = json!({"particles": FLOOD_PARTICLES, "model": "sph", "end_time_factor": FLOOD_END_TIME_FACTOR});
+    let (status, created) = post_batch(&c, &server, &json!({"encounters": records, "run": run})).await;
+    assert_eq!(status, 202, "{created}");
+    let ids = job_ids(&created);
+    wait_for(Duration::from_secs(20), "both jobs running", || async {
+        let page = get_json(&c, &server.url("/v1/jobs?status=running")).await;
+        (page["jobs"].as_array().unwrap().len() == 2).then_some(())
+    })
+    .await;
+    let until = Instant::now() + FLOOD;
+    let flood: Vec<_> = (0..CLIENTS)
+        .map(|k| {
+            let c = c.clone();
+            let url = if k % 2 == 0 {
+                server.url("/v1/statistics")
+            } else {
+                server.url(&format!("/v1/jobs/{}", ids[k % 2]))
+            };
+            tokio::spawn(async move {
+                let mut seen = std::collections::BTreeMap::<u16, usize>::new();
+                while Instant::now() < until {
+                    let status = c.get(&url).send().await.map_or(0, |r| r.status().as_u16());
+                    *seen.entry(status).or_default() += 1;
+                }
+                seen
+            })
+        })
+        .collect();
+    let mut seen = std::collections::BTreeMap::<u16, usize>::new();
+    for f in flood {
+        for (status, n) in f.await.unwrap() {
+            *seen.entry(status).or_default() += n;
+        }
+    }
+    let running_after: Vec<Value> = {
+        let page = get_json(&c, &server.url("/v1/jobs?status=running")).await;
+        page["jobs"].as_array().unwrap().clone()
+    };
+    println!(
+        "{CLIENTS} clients for {} s: {seen:?}; still running after: {}",
+        FLOOD.as_secs(),
+        running_after.len()
+    );
+    assert!(seen.keys().all(|s| *s == 200 || *s == 503), "only answers or sheds: {seen:?}");
+    assert!(seen.get(&200).copied().unwrap_or(0) > 1000, "the flood was answered: {seen:?}");
+    let mut results = Vec::new();
+    for id in &ids {
+        let j = wait_for(Duration::from_secs(180), "the job done", || async {
+            let j = job(&c, &server, id).await;
+            matches!(j["status"].as_str(), Some("done" | "failed")).then_some(j)
+        })
+        .await;
+        assert_eq!(
+            (&j["status"], &j["attempts"], &j["requeues"]),
+            (&json!("done"), &json!(1), &json!(0)),
+            "{j}"
+        );
+        let mut stored = get_json(&c, &server.url(&format!("/v1/jobs/{id}/result"))).await;
+        stored.as_object_mut().unwrap().remove("summary");
+        results.push(stored);
+    }
+    let records: Vec<Value> = (1..=2)
+        .map(|t| {
+            let mut r = tiny_collision();
+            r["t"] = json!(t as f64);
+            r
+        })
+        .collect();
+    let lines = cli_lines_at(&dir, &records, FLOOD_PARTICLES, FLOOD_END_TIME_FACTOR);
+    assert_eq!(results, lines, "the flooded jobs' results are collide encounter's");
+}
