@@ -33,7 +33,8 @@ fn python() -> Option<PathBuf> {
 const CHECKS: &str = "not_a_server_error,status_code_conformance,content_type_conformance,\
     response_headers_conformance,response_schema_conformance";
 
-fn schemathesis(python: &PathBuf, server: &Server, token: Option<&str>) -> String {
+/// Runs schemathesis in `dir` (where it keeps its cache), against `server`.
+fn schemathesis(python: &PathBuf, dir: &std::path::Path, server: &Server, token: Option<&str>) -> String {
     let mut args = vec![
         "-m".to_owned(),
         "schemathesis.cli".to_owned(),
@@ -56,7 +57,12 @@ fn schemathesis(python: &PathBuf, server: &Server, token: Option<&str>) -> Strin
     if let Some(t) = token {
         args.extend(["--header".to_owned(), format!("Authorization: Bearer {t}")]);
     }
-    let out = Command::new(python).args(&args).env("NO_COLOR", "1").output().expect("schemathesis starts");
+    let out = Command::new(python)
+        .args(&args)
+        .current_dir(dir)
+        .env("NO_COLOR", "1")
+        .output()
+        .expect("schemathesis starts");
     let text = String::from_utf8_lossy(&out.stdout).into_owned();
     let summary = text.rfind("SUMMARY").map_or(&text[..], |i| &text[i..]);
     assert!(
@@ -105,7 +111,7 @@ async fn the_openapi_document_is_valid_and_the_server_conforms_to_it() {
     assert_eq!(encounters["maxItems"], 10_000, "the limits are the server's: {encounters}");
     assert_eq!(doc["components"]["schemas"]["RunSettings"]["properties"]["particles"]["maximum"], 3000);
 
-    let open = schemathesis(&python, &server, None);
+    let open = schemathesis(&python, dir.path(), &server, None);
     assert!(open.contains("passed"), "{open}");
     drop(server);
 
@@ -128,7 +134,7 @@ async fn the_openapi_document_is_valid_and_the_server_conforms_to_it() {
         ],
         "warn",
     );
-    let with_tokens = schemathesis(&python, &server, Some(token));
+    let with_tokens = schemathesis(&python, dir2.path(), &server, Some(token));
     assert!(with_tokens.contains("passed"), "{with_tokens}");
 }
 
