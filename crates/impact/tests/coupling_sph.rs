@@ -151,6 +151,27 @@ fn oblique_fast_impact_erodes_into_several_bodies_and_debris() {
     check_conservation(&spec, &r);
 }
 
+/// Radii from mass: for dry basalt bodies at basalt's density (2700 kg/m³, the record's
+/// bulk density) every returned body's radius is that of its mass at that density,
+/// r = (3 m / 4π ρ)^(1/3), to rounding (1e-12), whatever the particles' final densities; the
+/// measured bulk radius of the final volume is given beside it. A 45° impact at 6 v_esc
+/// (several bodies and debris) at 400 particles for two collision times.
+#[test]
+fn returned_radii_come_from_mass_not_from_the_final_densities() {
+    let mut p = pair(6.0, 45.0);
+    (p.target_water, p.projectile_water) = (0.0, 0.0);
+    let spec = spec_of(&p.record());
+    let r = resolve(&spec, &options(400, 2.0), |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(r.model, Model::Sph);
+    for b in &r.bodies {
+        let from_mass = (3.0 * b.m_si / (4.0 * std::f64::consts::PI * 2700.0)).cbrt();
+        assert!((b.r_si / from_mass - 1.0).abs() < 1e-12, "{}: r {} against {from_mass}", b.id, b.r_si);
+        let bulk = b.r_bulk_si.expect("SPH bodies report their bulk radius");
+        eprintln!("{}: {:.4e} kg, r {:.1} m, bulk {:.1} m", b.id, b.m_si, b.r_si, bulk);
+        assert!(bulk.is_finite() && bulk > 0.0);
+    }
+}
+
 /// A record whose `density` (1500 kg/m³) is below its basalt's ρ0 = 2700 (a porous body, or
 /// a density chosen for its radius): the body is built at the radius of that density, with
 /// every ρ0 scaled by 1500/2700 = 0.556 (warned about: outside [1/1.5, 1.5]), so that its

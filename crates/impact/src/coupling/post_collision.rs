@@ -42,10 +42,17 @@
 //!
 //! A body's `parents` are the input bodies it holds mass of; its id is their ids joined by
 //! `+`, then `#k` with k its rank by mass among the output bodies (`target+projectile#0`):
-//! the same run gives the same ids. `r` is the radius of the sphere of its volume Σ m/ρ at the
-//! final densities (physical: an N-body code that inflated the inputs' radii will want to
-//! inflate these alike). The spin angular momentum is Σ m (x − X) × (v − V) over its
-//! particles, about its own centre of mass.
+//! the same run gives the same ids. `r` is a radius from mass: each input body's volume at the
+//! record's density (4/3 π R³, R its physical radius, or the recorded one) is shared among its
+//! particles in proportion to m/ρ₀ of their material (ρ₀ the EOS reference density, or the
+//! particle's final density for a material without one), and a body's radius is that of the
+//! sphere of its particles' shares. A perfect merger of two bodies so gets r³ = R₁³ + R₂³,
+//! whatever the final densities: the expanded or floored particles of a hot, damaged remnant
+//! (implied densities of 120–590 kg/m³ for bodies that went in at ~2,000) no longer inflate
+//! it, and a layered body that lost its mantle is as dense as what is left. `r_bulk_SI`, the
+//! radius of the final volume Σ m/ρ, is beside it for information. Radii are physical: an
+//! N-body code that inflated the inputs' radii will want to inflate these alike. The spin
+//! angular momentum is Σ m (x − X) × (v − V) over its particles, about its own centre of mass.
 
 use super::result::{EncounterClass, EncounterResult, MassRescaling, Model, ResultOutcome, RunInfo};
 use super::{
@@ -188,6 +195,20 @@ pub fn finish(
         let g = aggregates.aggregate_of_fragment[fragments.fragment_of[a] as usize] as usize;
         slot[g]
     };
+    // Each particle's share of its input body's volume at the record's density.
+    let reference_volume = |a: usize| -> f64 {
+        let rho0 = ic.materials[p.material[a] as usize].eos.reference_density().filter(|r| *r > 0.0);
+        p.mass[a] / rho0.unwrap_or(p.density[a])
+    };
+    let mut by_input = [CompensatedSum::default(), CompensatedSum::default()];
+    for a in 0..p.len() {
+        by_input[p.body[a] as usize].add(reference_volume(a));
+    }
+    let volume_scale: [f64; 2] = std::array::from_fn(|sb| {
+        let radius = spec.bodies[record[sb]].radius_for_building();
+        4.0 / 3.0 * std::f64::consts::PI * radius.powi(3) / by_input[sb].value()
+    });
+    let mut shares = vec![CompensatedSum::default(); n_bodies];
     let mut all = Sums::default();
     let mut sums = vec![Sums::default(); n_bodies];
     let mut debris = Sums::default();
@@ -199,7 +220,10 @@ pub fn finish(
         all.add(m, &p.pos[a], &p.vel[a], water, volume, origin);
         match body_of(a) {
             usize::MAX => debris.add(m, &p.pos[a], &p.vel[a], water, volume, origin),
-            b => sums[b].add(m, &p.pos[a], &p.vel[a], water, volume, origin),
+            b => {
+                sums[b].add(m, &p.pos[a], &p.vel[a], water, volume, origin);
+                shares[b].add(reference_volume(a) * volume_scale[origin]);
+            }
         }
     }
     let (x_cm, v_cm) = all.centre();
@@ -215,12 +239,14 @@ pub fn finish(
     }
     let rotation_back =
         geometry.frame.as_ref().map(|f| f.rotation.transpose()).expect("a contact has a frame");
+    let sphere = |volume: f64| (3.0 * volume / (4.0 * std::f64::consts::PI)).cbrt();
     let bodies: Vec<_> = sums
         .iter()
         .zip(&centres)
         .zip(&spins)
+        .zip(&shares)
         .enumerate()
-        .map(|(rank, ((s, (x, v)), spin))| {
+        .map(|(rank, (((s, (x, v)), spin), share))| {
             let (x_rec, v_rec) = geometry.to_record(&(x - x_cm), &(v - v_cm));
             let mut from = [0.0; 2];
             for (sb, &ri) in record.iter().enumerate() {
@@ -236,7 +262,8 @@ pub fn finish(
                     parents: parents.iter().map(|&i| spec.bodies[i].id.clone()).collect(),
                     mass_from_parents: parents.iter().map(|&i| from[i]).collect(),
                     m: s.m.value(),
-                    r: (3.0 * s.volume.value() / (4.0 * std::f64::consts::PI)).cbrt(),
+                    r: sphere(share.value()),
+                    r_bulk: Some(sphere(s.volume.value())),
                     x: x_rec,
                     v: v_rec,
                     water: s.water.value(),

@@ -208,11 +208,18 @@ pub struct PostCollisionBody {
     pub m: f64,
     #[serde(rename = "m_SI")]
     pub m_si: f64,
-    /// Physical radius, of the sphere of the body's volume Σ m/ρ (scaling law: of its mass at
-    /// the pair's mean density; a flyby's bodies keep their recorded `r`, unchanged).
+    /// Physical radius, from the body's mass: SPH, the sphere of the volume its particles had
+    /// as parts of the input bodies at the record's density (each input body's volume shared
+    /// by its particles in proportion to m/ρ₀ of their material), so compressed or expanded
+    /// final densities (the density floor included) do not change it; scaling law, of its mass
+    /// at the pair's mean density; a flyby's bodies keep their recorded `r`, unchanged.
     pub r: f64,
     #[serde(rename = "r_SI")]
     pub r_si: f64,
+    /// SPH only, for information: the radius of the sphere of the final volume Σ m/ρ at the
+    /// final densities, which a remnant's expanded or floored particles inflate.
+    #[serde(rename = "r_bulk_SI", default, skip_serializing_if = "Option::is_none")]
+    pub r_bulk_si: Option<f64>,
     /// Position and velocity in the record's frame at the record's time.
     pub x: [f64; 3],
     #[serde(rename = "x_SI")]
