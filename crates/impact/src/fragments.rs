@@ -299,17 +299,17 @@ impl From<&MassProperties> for Kinematics {
 }
 
 #[inline]
-fn energy(agg: &Kinematics, f: &Kinematics) -> f64 {
+fn energy(agg: &Kinematics, f: &Kinematics, g: f64) -> f64 {
     let reduced = agg.m * f.m / (agg.m + f.m);
     let v2 = (f.v - agg.v).norm_squared();
     let r = (f.x - agg.x).norm();
-    0.5 * reduced * v2 - GRAVITATIONAL_CONSTANT * agg.m * f.m / r.max(agg.r + f.r)
+    0.5 * reduced * v2 - g * agg.m * f.m / r.max(agg.r + f.r)
 }
 
-/// The two-body energy of fragment `f` relative to aggregate `agg` (J):
-/// ½ μ_red |v_f − V|² − G M m_f / max(|x_f − X|, R + R_f).
-pub fn two_body_energy(agg: &MassProperties, f: &MassProperties) -> f64 {
-    energy(&agg.into(), &f.into())
+/// The two-body energy of fragment `f` relative to aggregate `agg` (J) under Newton's
+/// constant `g`: ½ μ_red |v_f − V|² − G M m_f / max(|x_f − X|, R + R_f).
+pub fn two_body_energy(agg: &MassProperties, f: &MassProperties, g: f64) -> f64 {
+    energy(&agg.into(), &f.into(), g)
 }
 
 /// The better of two bound candidates: lower energy, then lower fragment index.
@@ -418,13 +418,15 @@ impl Remaining {
     }
 }
 
-/// Aggregates of `fragments` (any order; the set of [`find_fragments`] is sorted already).
-pub fn find_aggregates(fragments: &[Fragment]) -> AggregateSet {
-    aggregate(fragments).0
+/// Aggregates of `fragments` (any order; the set of [`find_fragments`] is sorted already),
+/// bound under Newton's constant `g`: the run's own (its self-gravity's, which the coupling
+/// sets from the record's G), so that boundness and the run's gravity are the same law.
+pub fn find_aggregates(fragments: &[Fragment], g: f64) -> AggregateSet {
+    aggregate(fragments, g).0
 }
 
 /// [`find_aggregates`], with the number of candidate fragments looked at (the cost).
-fn aggregate(fragments: &[Fragment]) -> (AggregateSet, u64) {
+fn aggregate(fragments: &[Fragment], g: f64) -> (AggregateSet, u64) {
     let n = fragments.len();
     let kin: Vec<Kinematics> = fragments.iter().map(|f| (&f.properties).into()).collect();
     let mut order: Vec<u32> = (0..n as u32).collect();
@@ -452,7 +454,7 @@ fn aggregate(fragments: &[Fragment]) -> (AggregateSet, u64) {
         // M + m_f ≤ M_rem for every candidate; the factor 1 + 1e-9 covers the rounding of
         // the running difference (it only widens the search).
         let remaining = (total - in_earlier).max(0.0) * (1.0 + 1e-9);
-        let w = (2.0 * GRAVITATIONAL_CONSTANT * remaining / (agg.radius + r_min)).sqrt();
+        let w = (2.0 * g * remaining / (agg.radius + r_min)).sqrt();
         let cut = w > 0.0 && w.is_finite();
         loop {
             rest.compact();
@@ -470,7 +472,7 @@ fn aggregate(fragments: &[Fragment]) -> (AggregateSet, u64) {
                 if used[i as usize] {
                     return None;
                 }
-                let e = energy(&a, &kin[i as usize]);
+                let e = energy(&a, &kin[i as usize], g);
                 (e < 0.0).then_some((e, i))
             };
             let best = if pool.len() >= PARALLEL_CANDIDATES {
@@ -539,7 +541,7 @@ mod tests {
             loop {
                 let mut best: Option<(f64, u32)> = None;
                 for i in (0..n).filter(|&i| !used[i]) {
-                    let e = two_body_energy(&agg, &fragments[i].properties);
+                    let e = two_body_energy(&agg, &fragments[i].properties, GRAVITATIONAL_CONSTANT);
                     if e < 0.0 {
                         best = better(best, Some((e, i as u32)));
                     }
@@ -592,7 +594,7 @@ mod tests {
             }
             fragments
                 .sort_by(|a, b| b.properties.mass.total_cmp(&a.properties.mass).then(a.label.cmp(&b.label)));
-            let (fast, looked_at) = aggregate(&fragments);
+            let (fast, looked_at) = aggregate(&fragments, GRAVITATIONAL_CONSTANT);
             let slow = aggregates_exhaustive(&fragments);
             let fast_members: Vec<Vec<u32>> = fast.aggregates.iter().map(|a| a.members.clone()).collect();
             let mut fast_sorted = fast_members.clone();
@@ -717,7 +719,7 @@ mod tests {
                 Vector3::new(0.0, factor * v_esc, 0.0),
                 r,
             );
-            let set = find_aggregates(&[a, b]);
+            let set = find_aggregates(&[a, b], GRAVITATIONAL_CONSTANT);
             assert_eq!(set.aggregates.len() == 1, merged, "factor {factor}");
             if merged {
                 let agg = &set.aggregates[0].properties;
@@ -728,6 +730,22 @@ mod tests {
                 assert!((agg.radius / r - 2f64.cbrt()).abs() < 1e-14);
             }
         }
+    }
+
+    /// Boundness follows the G it is given (the run's): at 1.1 v_esc of G the pair escapes
+    /// under G and is bound under 1.5 G (v_esc grows by √1.5 = 1.22).
+    #[test]
+    fn boundness_uses_the_gravitational_constant_it_is_given() {
+        let (m, r) = (1e12, 50.0);
+        let v_esc = (2.0 * GRAVITATIONAL_CONSTANT * 2.0 * m / (2.0 * r)).sqrt();
+        let pair = || {
+            let a = point_fragment(0, m, Vector3::zeros(), Vector3::zeros(), r);
+            let b =
+                point_fragment(1, m, Vector3::new(2.0 * r, 0.0, 0.0), Vector3::new(0.0, 1.1 * v_esc, 0.0), r);
+            [a, b]
+        };
+        assert_eq!(find_aggregates(&pair(), GRAVITATIONAL_CONSTANT).aggregates.len(), 2);
+        assert_eq!(find_aggregates(&pair(), 1.5 * GRAVITATIONAL_CONSTANT).aggregates.len(), 1);
     }
 
     /// Most bound first, and distance alone does not unbind. A (2e12 kg) and B (1e12 kg),
@@ -744,7 +762,7 @@ mod tests {
         let b = point_fragment(1, 1e12, Vector3::new(2.0 * r, 0.0, 0.0), Vector3::zeros(), r);
         let c = point_fragment(2, 1e12, Vector3::new(0.0, 1000.0, 0.0), Vector3::zeros(), r);
         let d = point_fragment(3, 1e12, Vector3::new(0.0, -1000.0, 0.0), Vector3::new(2.0, 0.0, 0.0), r);
-        let set = find_aggregates(&[a, b, c, d]);
+        let set = find_aggregates(&[a, b, c, d], GRAVITATIONAL_CONSTANT);
         assert_eq!(set.aggregates.len(), 2);
         assert_eq!(set.aggregates[0].members, vec![0, 1, 2]);
         assert_eq!(set.aggregates[1].members, vec![3]);
@@ -778,7 +796,7 @@ mod tests {
             .collect();
         fragments.sort_by(|a, b| b.properties.mass.total_cmp(&a.properties.mass).then(a.label.cmp(&b.label)));
         let start = std::time::Instant::now();
-        let (set, looked_at) = aggregate(&fragments);
+        let (set, looked_at) = aggregate(&fragments, GRAVITATIONAL_CONSTANT);
         eprintln!(
             "{n} fragments: {} aggregates, {looked_at} candidates, {:.3} s",
             set.aggregates.len(),

@@ -963,6 +963,9 @@ pub struct Analysis {
     pub impact: Option<(usize, usize)>,
     pub collision: Option<Collision>,
     pub cut: MassCut,
+    /// Newton's constant of the run (its self-gravity's, the default one without): the
+    /// aggregates are bound under the same G that the run's gravity used.
+    pub gravitational_constant: f64,
 }
 
 impl Analysis {
@@ -1020,6 +1023,7 @@ impl Analysis {
             impact,
             collision,
             cut: MassCut::default(),
+            gravitational_constant: ic.config.self_gravity.unwrap_or_default().gravitational_constant,
         }
     }
 
@@ -1037,8 +1041,9 @@ impl Analysis {
     ) -> Result<AnalysedState, FragmentError> {
         let plain = find_fragments(p, &self.initial_h_by_id, Linking::Plain)?;
         let aware = find_fragments(p, &self.initial_h_by_id, Linking::DamageAware)?;
+        let g = self.gravitational_constant;
         let (plain_agg, aware_agg) =
-            rayon::join(|| find_aggregates(&plain.fragments), || find_aggregates(&aware.fragments));
+            rayon::join(|| find_aggregates(&plain.fragments, g), || find_aggregates(&aware.fragments, g));
         let water = |fragments: &FragmentSet, aggregates: &AggregateSet| {
             water_report(&WaterInput {
                 particles: p,
@@ -1160,7 +1165,7 @@ mod tests {
     ) -> (FragmentSet, AggregateSet, WaterReport) {
         let h0 = vec![600.0; p.len()];
         let fragments = find_fragments(p, &h0, Linking::Plain).unwrap();
-        let aggregates = find_aggregates(&fragments.fragments);
+        let aggregates = find_aggregates(&fragments.fragments, GRAVITATIONAL_CONSTANT);
         let water = [WaterMaterial { material: 1, vaporisation: Some(ICE) }];
         let names = ["target".to_string(), "projectile".to_string()];
         let report = water_report(&WaterInput {

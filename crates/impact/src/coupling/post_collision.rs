@@ -333,7 +333,7 @@ pub fn bodies_of(
     let analysis = Analysis::from_initial_conditions(ic);
     let fragments =
         find_fragments(&fluid_as_damaged(p, ic), &analysis.initial_h_by_id, Linking::DamageAware)?;
-    let aggregates = find_aggregates(&fragments.fragments);
+    let aggregates = find_aggregates(&fragments.fragments, analysis.gravitational_constant);
     Ok((fragments, aggregates))
 }
 
