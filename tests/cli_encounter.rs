@@ -59,6 +59,24 @@ fn scaling_law_batch_prints_one_line_per_record() {
     assert_eq!(l[2]["errors"][0]["path"], "records[2].bodies[0].m");
 }
 
+/// A key the schema does not know is a warning on stderr, with its path, besides the result.
+#[test]
+fn unknown_keys_are_warned_on_stderr() {
+    let scratch = scratch("encounter-unknown");
+    let file = scratch.path().join("records.json");
+    let mut record: serde_json::Value = serde_json::from_str(COLLISION).unwrap();
+    record["bodies"][1]["water_fraction"] = serde_json::json!(0.2);
+    std::fs::write(&file, record.to_string()).unwrap();
+    let out = collide(&["encounter", file.to_str().unwrap(), "--model", "scaling-law"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("warning: records[0].bodies[1].water_fraction: unknown key, ignored"),
+        "{stderr}"
+    );
+    assert_eq!(lines(&out).len(), 1);
+}
+
 /// With `--out`, an SPH run of ~300 particles for one collision time writes snapshots,
 /// `summary.json` (done) and `result.json`, and prints the same result.
 #[test]

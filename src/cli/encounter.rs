@@ -10,7 +10,9 @@
 //! at the same time, as REBOUND's `direct` search reports each overlap twice) prints
 //! `{"index", "duplicate_of", "swapped"}` and is not run again; a record whose run fails
 //! prints `{"index", "encounter_id", "error"}`. The command fails at the end if any record
-//! did not get a result.
+//! did not get a result. Keys the schema does not know are warned about on stderr
+//! (`warning: records[0].bodies[1].water_fraction: unknown key, ignored`) as well as in each
+//! result.
 
 use crate::cli::run::run_in;
 use anyhow::Context as _;
@@ -87,6 +89,11 @@ pub fn run(args: &EncounterArgs) -> anyhow::Result<()> {
     let source =
         if args.file.as_os_str() == "-" { "standard input".into() } else { args.file.display().to_string() };
     let batch = parse_batch(&text).with_context(|| source.clone())?;
+    // Ignored keys are most often misspelt ones whose values the user meant to be used: say so
+    // where the user looks, not only inside each result. A closed stderr does not stop the run.
+    for w in &batch.warnings {
+        let _ = writeln!(std::io::stderr(), "warning: {}: {}", w.path, w.message);
+    }
     crate::cli::with_threads(args.threads, || {
         let mut failed = 0;
         for (index, record) in batch.records.iter().enumerate() {
