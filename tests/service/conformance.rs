@@ -82,21 +82,7 @@ async fn the_openapi_document_is_valid_and_the_server_conforms_to_it() {
         return;
     };
     let dir = scratch();
-    let server = Server::start_runner(
-        &db_path(&dir),
-        Runner::Encounter,
-        &[
-            "--workers",
-            "1",
-            "--threads-per-job",
-            "1",
-            "--max-body-bytes",
-            "1048576",
-            "--max-particles-per-job",
-            "3000",
-        ],
-        "warn",
-    );
+    let server = start(&dir, &["--max-particles-per-job", "3000"]);
     let document = c_get(&server, "/v1/openapi.json").await;
     let doc_file = dir.path().join("openapi.json");
     std::fs::write(&doc_file, &document).unwrap();
@@ -119,23 +105,17 @@ async fn the_openapi_document_is_valid_and_the_server_conforms_to_it() {
     let token = "conformance-token-0123456789";
     std::fs::write(&tokens, format!("[[callers]]\nname = \"st\"\ntoken = \"{token}\"\n")).unwrap();
     let dir2 = scratch();
-    let server = Server::start_runner(
-        &db_path(&dir2),
-        Runner::Encounter,
-        &[
-            "--workers",
-            "1",
-            "--threads-per-job",
-            "1",
-            "--tokens-file",
-            tokens.to_str().unwrap(),
-            "--max-body-bytes",
-            "1048576",
-        ],
-        "warn",
-    );
+    let server = start(&dir2, &["--tokens-file", tokens.to_str().unwrap()]);
     let with_tokens = schemathesis(&python, dir2.path(), &server, Some(token));
     assert!(with_tokens.contains("passed"), "{with_tokens}");
+}
+
+/// A server with the coupling's runner, one single-threaded worker and a 1 MiB body limit
+/// (schemathesis's generated bodies stay small), with `extra` flags.
+fn start(dir: &tempfile::TempDir, extra: &[&str]) -> Server {
+    let mut args = vec!["--workers", "1", "--threads-per-job", "1", "--max-body-bytes", "1048576"];
+    args.extend_from_slice(extra);
+    Server::start_runner(&db_path(dir), Runner::Encounter, &args, "warn")
 }
 
 async fn c_get(server: &Server, path: &str) -> String {
