@@ -12,8 +12,8 @@ use std::time::Duration;
 #[derive(Clone, Debug, PartialEq)]
 pub struct Settings {
     pub bind: SocketAddr,
-    /// The SQLite file; created when missing.
-    pub db: PathBuf,
+    /// The store: an SQLite file (created when missing) or a PostgreSQL URL.
+    pub db: crate::db::Location,
     /// Jobs run at once, each on its own rayon pool.
     pub workers: usize,
     pub threads_per_job: usize,
@@ -185,18 +185,18 @@ pub const DEFAULT_MAX_ATTEMPTS: u32 = 3;
 /// largest runs); every five minutes a crash loses at most that much of a run of hours.
 pub const DEFAULT_CHECKPOINT_SECONDS: f64 = 300.0;
 
-/// The checkpoint folder beside the database: `collide.db` keeps its in `collide.db.checkpoints`.
-pub fn default_checkpoint_dir(db: &Path) -> PathBuf {
-    let mut name = db.file_name().map(|n| n.to_os_string()).unwrap_or_else(|| "collide.db".into());
-    name.push(".checkpoints");
-    db.with_file_name(name)
+/// The checkpoint folder beside the database: `collide.db` keeps its in `collide.db.checkpoints`
+/// (with PostgreSQL, `./collide.checkpoints`). The store holds a copy of each; this folder is
+/// the process's own.
+pub fn default_checkpoint_dir(db: &crate::db::Location) -> PathBuf {
+    db.sibling(".checkpoints")
 }
 
-/// The outputs folder beside the database: `collide.db` keeps its in `collide.db.outputs`.
-pub fn default_outputs_dir(db: &Path) -> PathBuf {
-    let mut name = db.file_name().map(|n| n.to_os_string()).unwrap_or_else(|| "collide.db".into());
-    name.push(".outputs");
-    db.with_file_name(name)
+/// The outputs folder beside the database: `collide.db` keeps its in `collide.db.outputs`
+/// (with PostgreSQL, `./collide.outputs`). Workers on other machines write their jobs' kept
+/// outputs to their own folder: for the API to serve them it must be one shared folder.
+pub fn default_outputs_dir(db: &crate::db::Location) -> PathBuf {
+    db.sibling(".outputs")
 }
 
 /// The settings as given (flags and environment, or a file), each optional.
@@ -311,7 +311,7 @@ impl Partial {
             seconds("header_timeout_seconds", self.header_timeout_seconds, DEFAULT_HEADER_TIMEOUT_SECONDS)?;
         let body_timeout =
             seconds("body_timeout_seconds", self.body_timeout_seconds, DEFAULT_BODY_TIMEOUT_SECONDS)?;
-        let db = self.db.unwrap_or_else(|| PathBuf::from(DEFAULT_DB));
+        let db = crate::db::Location::parse(self.db.as_deref().unwrap_or(Path::new(DEFAULT_DB)).as_os_str());
         let positive = |name: &str, n: usize| {
             if n == 0 {
                 bail!("{name} must be at least 1");

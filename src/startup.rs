@@ -42,8 +42,8 @@ impl Application {
             );
         }
         let store = Store::open(&settings.db).await?;
-        let pragmas = store.pragmas().await?;
-        tracing::info!(db = %settings.db.display(), ?pragmas, "database open");
+        let connection = store.connection().await?;
+        tracing::info!(db = %settings.db.display(), ?connection, "database open");
         crate::worker::checkpoints::prepare(&store, &settings.checkpoints.dir).await?;
         let worker_store = Store::open_for_workers(&settings.db, settings.workers).await?;
         let batch_slots = settings.limits.max_concurrent_batches;

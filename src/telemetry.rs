@@ -107,8 +107,13 @@ impl Metrics {
 
     /// The Prometheus text for the store's job counts by status and the duration histogram.
     /// `counts`: jobs by status; `by_worker`: running jobs by worker process (every process on
-    /// the store, `collide worker`s included).
-    pub fn render(&self, counts: &[(JobStatus, i64)], by_worker: &[(String, i64)]) -> String {
+    /// the store, `collide worker`s included); `hosts`: the live worker processes by host.
+    pub fn render(
+        &self,
+        counts: &[(JobStatus, i64)],
+        by_worker: &[(String, i64)],
+        hosts: &[crate::db::workers::HostWorkers],
+    ) -> String {
         let of = |s: JobStatus| counts.iter().find(|(k, _)| *k == s).map_or(0, |(_, n)| *n);
         let mut out = String::new();
         let mut gauge = |name: &str, help: &str, value: i64| {
@@ -120,16 +125,33 @@ impl Metrics {
         gauge("collide_jobs_failed", "Jobs failed (stored).", of(JobStatus::Failed));
         gauge("collide_jobs_canceled", "Jobs canceled (stored).", of(JobStatus::Canceled));
         gauge("collide_jobs_no_contact", "Records answered as misses (stored).", of(JobStatus::NoContact));
-        let name = "collide_worker_jobs_running";
-        let _ = writeln!(
-            out,
-            "# HELP {name} Jobs running now, by the worker process holding them (host:pid or its --name)."
+        // Labelled gauges: one sample per label value (Prometheus's escapes in the value).
+        let mut labelled =
+            |name: &str, help: &str, label: &str, samples: &mut dyn Iterator<Item = (&str, i64)>| {
+                let _ = writeln!(out, "# HELP {name} {help}\n# TYPE {name} gauge");
+                for (value, n) in samples {
+                    let value = value.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n");
+                    let _ = writeln!(out, "{name}{{{label}=\"{value}\"}} {n}");
+                }
+            };
+        labelled(
+            "collide_worker_jobs_running",
+            "Jobs running now, by the worker process holding them (host:pid or its --name).",
+            "worker",
+            &mut by_worker.iter().map(|(w, n)| (w.as_str(), *n)),
         );
-        let _ = writeln!(out, "# TYPE {name} gauge");
-        for (worker, n) in by_worker {
-            let label = worker.replace('\\', "\\\\").replace('"', "\\\"").replace('\n', "\\n");
-            let _ = writeln!(out, "{name}{{worker=\"{label}\"}} {n}");
-        }
+        labelled(
+            "collide_workers",
+            "Worker processes on the store now (renewing their presence), by host.",
+            "host",
+            &mut hosts.iter().map(|h| (h.host.as_str(), h.processes)),
+        );
+        labelled(
+            "collide_worker_slots",
+            "Jobs the worker processes on the store can run at once, by host.",
+            "host",
+            &mut hosts.iter().map(|h| (h.host.as_str(), h.slots)),
+        );
         let h = self.durations.lock().expect("no code panics holding this lock");
         let name = "collide_job_duration_seconds";
         let _ = writeln!(out, "# HELP {name} Wall time of jobs that ended done or failed in this process.");

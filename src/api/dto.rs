@@ -198,6 +198,9 @@ pub struct Health {
     pub writable: bool,
     /// Why not, when it does not.
     pub write_error: Option<String>,
-    /// The server's own connection settings, read back from SQLite.
-    pub database: crate::db::Pragmas,
+    /// The store: `sqlite` or `postgres`.
+    pub store: &'static str,
+    /// The server's own connection settings, read back from the store (SQLite's pragmas, or the
+    /// PostgreSQL server's version and limits).
+    pub database: crate::db::Connection,
 }

@@ -554,10 +554,12 @@ fn summary_of(row: results::SummaryRow) -> Option<ResultSummary> {
 #[utoipa::path(get, path = "/healthz", tag = "operations",
     responses((status = 200, body = Health), (status = 503, description = "The store takes no writes", body = Health)))]
 pub async fn healthz(State(state): State<AppState>) -> Result<Response, ApiError> {
-    let database = state.store.pragmas().await?;
+    let database = state.store.connection().await?;
     let write_error = state.store.writable().await.err();
     let writable = write_error.is_none();
-    let health = Health { status: if writable { "ok" } else { "degraded" }, writable, write_error, database };
+    let store = state.store.backend();
+    let health =
+        Health { status: if writable { "ok" } else { "degraded" }, writable, write_error, store, database };
     let status = if writable { StatusCode::OK } else { StatusCode::SERVICE_UNAVAILABLE };
     Ok((status, Json(health)).into_response())
 }
@@ -568,7 +570,8 @@ pub async fn healthz(State(state): State<AppState>) -> Result<Response, ApiError
 pub async fn metrics(State(state): State<AppState>) -> Result<Response, ApiError> {
     let counts = state.store.job_counts().await?;
     let by_worker = state.store.running_by_worker().await?;
-    let text = state.metrics.render(&counts, &by_worker);
+    let hosts = state.store.workers_by_host().await?;
+    let text = state.metrics.render(&counts, &by_worker, &hosts);
     Ok(([(header::CONTENT_TYPE, "text/plain; version=0.0.4")], text).into_response())
 }
 

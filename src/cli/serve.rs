@@ -31,7 +31,8 @@ pub struct JobFlags {
     /// A TOML file with any of the settings below (snake_case keys).
     #[arg(long, env = "COLLIDE_CONFIG")]
     pub config: Option<PathBuf>,
-    /// SQLite database file, created if missing [default: ./collide.db].
+    /// The store: an SQLite database file, created if missing, or a PostgreSQL URL
+    /// (`postgres://user@host/db`) that workers on other machines share [default: ./collide.db].
     #[arg(long, env = "COLLIDE_DB")]
     pub db: Option<PathBuf>,
     /// Jobs run at once [default: 1]; `collide serve --workers 0` serves the API alone, leaving

@@ -2,8 +2,8 @@
 //! claimed under, and only applies while the job is still `running` under that attempt; a
 //! worker that lost its lease (and so its claim) can no longer change the job.
 
-use super::{begin_write, now_ms};
-use sqlx::{QueryBuilder, Sqlite, SqlitePool};
+use super::{now_ms, with_pool, BeginWrite, Dialect, Pool};
+use sqlx::QueryBuilder;
 use std::time::Duration;
 use uuid::Uuid;
 
@@ -52,11 +52,9 @@ pub struct Claimed {
     pub run: String,
 }
 
-pub async fn get(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Option<JobRow>> {
-    sqlx::query_as(&format!("SELECT {COLUMNS} FROM {FROM_JOBS} WHERE j.id = ?"))
-        .bind(id.to_string())
-        .fetch_optional(pool)
-        .await
+pub async fn get(pool: &Pool, id: Uuid) -> sqlx::Result<Option<JobRow>> {
+    let sql = format!("SELECT {COLUMNS} FROM {FROM_JOBS} WHERE j.id = $1");
+    with_pool!(pool, p => sqlx::query_as(&sql).bind(id.to_string()).fetch_optional(p).await)
 }
 
 /// Filters of a listing; `after` is the job the previous page ended with.
@@ -72,60 +70,70 @@ pub struct ListFilter {
 
 /// Jobs in creation order, one more than `limit` so the caller knows whether a page follows.
 /// None when the cursor names no job.
-pub async fn list(pool: &SqlitePool, f: &ListFilter) -> sqlx::Result<Option<Vec<JobRow>>> {
+pub async fn list(pool: &Pool, f: &ListFilter) -> sqlx::Result<Option<Vec<JobRow>>> {
     let after_seq = match f.after {
         None => 0,
-        Some(id) => match sqlx::query_scalar::<_, i64>("SELECT seq FROM jobs WHERE id = ?")
-            .bind(id.to_string())
-            .fetch_optional(pool)
-            .await?
-        {
-            Some(seq) => seq,
-            None => return Ok(None),
-        },
+        Some(id) => {
+            let seq: Option<i64> = with_pool!(pool, p => {
+                sqlx::query_scalar("SELECT seq FROM jobs WHERE id = $1").bind(id.to_string()).fetch_optional(p).await?
+            });
+            match seq {
+                Some(seq) => seq,
+                None => return Ok(None),
+            }
+        }
     };
-    let mut q: QueryBuilder<Sqlite> =
-        QueryBuilder::new(format!("SELECT {COLUMNS} FROM {FROM_JOBS} WHERE j.seq > "));
-    q.push_bind(after_seq);
-    if let Some(batch) = f.batch {
-        q.push(" AND j.batch_id = ").push_bind(batch.to_string());
-    }
-    if let Some(status) = f.status {
-        q.push(" AND j.status = ").push_bind(status.as_str());
-    }
-    if let Some(owner) = &f.owner {
-        q.push(" AND b.owner = ").push_bind(owner.clone());
-    }
-    q.push(" ORDER BY j.seq LIMIT ").push_bind(i64::from(f.limit) + 1);
-    Ok(Some(q.build_query_as().fetch_all(pool).await?))
+    with_pool!(pool, p => {
+        let mut q = QueryBuilder::new(format!("SELECT {COLUMNS} FROM {FROM_JOBS} WHERE j.seq > "));
+        q.push_bind(after_seq);
+        if let Some(batch) = f.batch {
+            q.push(" AND j.batch_id = ").push_bind(batch.to_string());
+        }
+        if let Some(status) = f.status {
+            q.push(" AND j.status = ").push_bind(status.as_str());
+        }
+        if let Some(owner) = &f.owner {
+            q.push(" AND b.owner = ").push_bind(owner.clone());
+        }
+        q.push(" ORDER BY j.seq LIMIT ").push_bind(i64::from(f.limit) + 1);
+        Ok(Some(q.build_query_as().fetch_all(p).await?))
+    })
 }
 
 /// The ids, encounter ids and statuses of a batch's jobs, in creation order.
-pub async fn of_batch(pool: &SqlitePool, batch: Uuid) -> sqlx::Result<Vec<(String, String, String)>> {
-    sqlx::query_as("SELECT id, encounter_id, status FROM jobs WHERE batch_id = ? ORDER BY seq")
-        .bind(batch.to_string())
-        .fetch_all(pool)
-        .await
+pub async fn of_batch(pool: &Pool, batch: Uuid) -> sqlx::Result<Vec<(String, String, String)>> {
+    with_pool!(pool, p => {
+        sqlx::query_as("SELECT id, encounter_id, status FROM jobs WHERE batch_id = $1 ORDER BY seq")
+            .bind(batch.to_string())
+            .fetch_all(p)
+            .await
+    })
 }
 
 /// Jobs per status over the whole store.
-pub async fn counts(pool: &SqlitePool) -> sqlx::Result<Vec<(String, i64)>> {
-    sqlx::query_as("SELECT status, count(*) FROM jobs GROUP BY status").fetch_all(pool).await
+pub async fn counts(pool: &Pool) -> sqlx::Result<Vec<(String, i64)>> {
+    with_pool!(pool, p => sqlx::query_as("SELECT status, count(*) FROM jobs GROUP BY status").fetch_all(p).await)
 }
 
-/// Running jobs per worker process (the part of `jobs.worker` before its `/index`).
-pub async fn running_by_worker(pool: &SqlitePool) -> sqlx::Result<Vec<(String, i64)>> {
-    sqlx::query_as(
-        "SELECT CASE WHEN instr(worker, '/') > 0 THEN substr(worker, 1, instr(worker, '/') - 1)
-                     ELSE coalesce(worker, '') END AS process, count(*)
-         FROM jobs WHERE status = 'running' GROUP BY process ORDER BY process",
-    )
-    .fetch_all(pool)
-    .await
+/// Running jobs per worker process (the part of `jobs.worker` before its `/index`), in the
+/// processes' order.
+pub async fn running_by_worker(pool: &Pool) -> sqlx::Result<Vec<(String, i64)>> {
+    let slots: Vec<(Option<String>, i64)> = with_pool!(pool, p => {
+        sqlx::query_as("SELECT worker, count(*) FROM jobs WHERE status = 'running' GROUP BY worker")
+            .fetch_all(p)
+            .await?
+    });
+    let mut processes = std::collections::BTreeMap::<String, i64>::new();
+    for (worker, n) in slots {
+        let worker = worker.unwrap_or_default();
+        let process = worker.split_once('/').map_or(worker.as_str(), |(process, _)| process);
+        *processes.entry(process.to_owned()).or_default() += n;
+    }
+    Ok(processes.into_iter().collect())
 }
 
-pub async fn count(pool: &SqlitePool) -> sqlx::Result<i64> {
-    sqlx::query_scalar("SELECT count(*) FROM jobs").fetch_one(pool).await
+pub async fn count(pool: &Pool) -> sqlx::Result<i64> {
+    with_pool!(pool, p => sqlx::query_scalar("SELECT count(*) FROM jobs").fetch_one(p).await)
 }
 
 /// Claims the next queued job, fair across batches: the batch whose last turn is longest past
@@ -134,37 +142,54 @@ pub async fn count(pool: &SqlitePool) -> sqlx::Result<i64> {
 /// large old one. The job itself changes state in one `UPDATE … RETURNING`; the batch's turn
 /// (a claim counter, not a clock, so claims in the same millisecond still rotate) is stamped in
 /// the same transaction.
-/// `worker` names the claimer (stored in `jobs.worker`).
-pub async fn claim(pool: &SqlitePool, lease: Duration, worker: &str) -> sqlx::Result<Option<Claimed>> {
+///
+/// On PostgreSQL, where workers in several processes claim at once, the job is picked with
+/// `FOR UPDATE SKIP LOCKED`: a job another claim has locked is passed over for the next in the
+/// same order, so claims never wait on each other and never take one job twice. `worker`
+/// names the claimer (stored in `jobs.worker`).
+pub async fn claim(pool: &Pool, lease: Duration, worker: &str) -> sqlx::Result<Option<Claimed>> {
     let now = now_ms();
-    let mut tx = begin_write(pool).await?;
-    let claimed: Option<Claimed> = sqlx::query_as(
-        "UPDATE jobs
-         SET status = 'running', attempts = attempts + 1, progress = 0, lease_expires_at = ?1,
-             started_at = coalesce(started_at, ?2), updated_at = ?2, worker = ?3
-         WHERE seq = (
-             SELECT j.seq FROM jobs j
+    let (pick, next_turn) = match pool.dialect() {
+        Dialect::Sqlite => (
+            "SELECT j.seq FROM jobs j
              WHERE j.status = 'queued' AND j.batch_id = (
                  SELECT b.id FROM batches b
                  WHERE EXISTS (SELECT 1 FROM jobs q WHERE q.batch_id = b.id AND q.status = 'queued')
                  ORDER BY b.last_claim ASC NULLS FIRST, b.seq ASC LIMIT 1)
-             ORDER BY j.seq LIMIT 1)
+             ORDER BY j.seq LIMIT 1",
+            "(SELECT coalesce(max(last_claim), 0) + 1 FROM batches)",
+        ),
+        Dialect::Postgres => (
+            "SELECT j.seq FROM jobs j JOIN batches b ON b.id = j.batch_id
+             WHERE j.status = 'queued'
+             ORDER BY b.last_claim ASC NULLS FIRST, b.seq ASC, j.seq ASC
+             LIMIT 1 FOR UPDATE OF j SKIP LOCKED",
+            "nextval('claim_turns')",
+        ),
+    };
+    let take = format!(
+        "UPDATE jobs
+         SET status = 'running', attempts = attempts + 1, progress = 0, lease_expires_at = $1,
+             started_at = coalesce(started_at, $2), updated_at = $2, worker = $3
+         WHERE seq = ({pick}) AND status = 'queued'
          RETURNING id, batch_id, encounter_id, record, attempts,
-             (SELECT run FROM batches WHERE batches.id = jobs.batch_id) AS run",
-    )
-    .bind(now + lease.as_millis() as i64)
-    .bind(now)
-    .bind(worker)
-    .fetch_optional(&mut *tx)
-    .await?;
-    if let Some(c) = &claimed {
-        sqlx::query("UPDATE batches SET last_claim = (SELECT coalesce(max(last_claim), 0) + 1 FROM batches) WHERE id = ?")
-            .bind(&c.batch_id)
-            .execute(&mut *tx)
+             (SELECT run FROM batches WHERE batches.id = jobs.batch_id) AS run"
+    );
+    let stamp = format!("UPDATE batches SET last_claim = {next_turn} WHERE id = $1");
+    with_pool!(pool, p => {
+        let mut tx = p.begin_write().await?;
+        let claimed: Option<Claimed> = sqlx::query_as(&take)
+            .bind(now + lease.as_millis() as i64)
+            .bind(now)
+            .bind(worker)
+            .fetch_optional(&mut *tx)
             .await?;
-    }
-    tx.commit().await?;
-    Ok(claimed)
+        if let Some(c) = &claimed {
+            sqlx::query(&stamp).bind(&c.batch_id).execute(&mut *tx).await?;
+        }
+        tx.commit().await?;
+        Ok(claimed)
+    })
 }
 
 /// The claim a worker's writes carry.
@@ -176,134 +201,152 @@ pub struct Lease {
 
 /// Writes progress and renews the lease; false when the claim is no longer the job's (it was
 /// cancelled, or its lease expired and it was claimed again).
-pub async fn heartbeat(pool: &SqlitePool, l: &Lease, progress: f64, lease: Duration) -> sqlx::Result<bool> {
+pub async fn heartbeat(pool: &Pool, l: &Lease, progress: f64, lease: Duration) -> sqlx::Result<bool> {
     let now = now_ms();
-    let r = sqlx::query(
-        "UPDATE jobs SET progress = ?, lease_expires_at = ?, updated_at = ?
-         WHERE id = ? AND attempts = ? AND status = 'running'",
-    )
-    .bind(progress.clamp(0.0, 1.0))
-    .bind(now + lease.as_millis() as i64)
-    .bind(now)
-    .bind(&l.job)
-    .bind(l.attempt)
-    .execute(pool)
-    .await?;
-    Ok(r.rows_affected() == 1)
+    let r = with_pool!(pool, p => {
+        sqlx::query(
+            "UPDATE jobs SET progress = $1, lease_expires_at = $2, updated_at = $3
+             WHERE id = $4 AND attempts = $5 AND status = 'running'",
+        )
+        .bind(progress.clamp(0.0, 1.0))
+        .bind(now + lease.as_millis() as i64)
+        .bind(now)
+        .bind(&l.job)
+        .bind(l.attempt)
+        .execute(p)
+        .await?
+        .rows_affected()
+    });
+    Ok(r == 1)
 }
 
 /// Stores the result and marks the job done, in one transaction; false (and nothing stored)
 /// when the claim is stale.
-pub async fn complete(pool: &SqlitePool, l: &Lease, result: &serde_json::Value) -> sqlx::Result<bool> {
+pub async fn complete(pool: &Pool, l: &Lease, result: &serde_json::Value) -> sqlx::Result<bool> {
     let now = now_ms();
-    let mut tx = begin_write(pool).await?;
-    let r = sqlx::query(
-        "UPDATE jobs SET status = 'done', progress = 1, lease_expires_at = NULL, finished_at = ?1, updated_at = ?1
-         WHERE id = ?2 AND attempts = ?3 AND status = 'running'",
-    )
-    .bind(now)
-    .bind(&l.job)
-    .bind(l.attempt)
-    .execute(&mut *tx)
-    .await?;
-    if r.rows_affected() != 1 {
-        return Ok(false);
-    }
-    sqlx::query("INSERT INTO results (job_id, result, created_at) VALUES (?, ?, ?)")
-        .bind(&l.job)
-        .bind(result.to_string())
+    let summary = super::results::SummaryRow::of(result);
+    let model = result.get("model").and_then(|m| m.as_str());
+    with_pool!(pool, p => {
+        let mut tx = p.begin_write().await?;
+        let r = sqlx::query(
+            "UPDATE jobs SET status = 'done', progress = 1, lease_expires_at = NULL, finished_at = $1, updated_at = $1
+             WHERE id = $2 AND attempts = $3 AND status = 'running'",
+        )
         .bind(now)
+        .bind(&l.job)
+        .bind(l.attempt)
         .execute(&mut *tx)
         .await?;
-    super::results::insert_summary(&mut tx, &l.job, result).await?;
-    tx.commit().await?;
-    Ok(true)
+        if r.rows_affected() != 1 {
+            return Ok(false);
+        }
+        sqlx::query("INSERT INTO results (job_id, result, created_at) VALUES ($1, $2, $3)")
+            .bind(&l.job)
+            .bind(result.to_string())
+            .bind(now)
+            .execute(&mut *tx)
+            .await?;
+        if let Some(row) = &summary {
+            super::results::insert_summary_row!(tx, l.job.as_str(), model, row)?;
+        }
+        tx.commit().await?;
+        Ok(true)
+    })
 }
 
 /// Marks the job failed with `reason`; false when the claim is stale.
-pub async fn fail(pool: &SqlitePool, l: &Lease, reason: &str) -> sqlx::Result<bool> {
+pub async fn fail(pool: &Pool, l: &Lease, reason: &str) -> sqlx::Result<bool> {
     let now = now_ms();
-    let r = sqlx::query(
-        "UPDATE jobs SET status = 'failed', error = ?1, lease_expires_at = NULL, finished_at = ?2, updated_at = ?2
-         WHERE id = ?3 AND attempts = ?4 AND status = 'running'",
-    )
-    .bind(reason)
-    .bind(now)
-    .bind(&l.job)
-    .bind(l.attempt)
-    .execute(pool)
-    .await?;
-    Ok(r.rows_affected() == 1)
+    let r = with_pool!(pool, p => {
+        sqlx::query(
+            "UPDATE jobs SET status = 'failed', error = $1, lease_expires_at = NULL, finished_at = $2, updated_at = $2
+             WHERE id = $3 AND attempts = $4 AND status = 'running'",
+        )
+        .bind(reason)
+        .bind(now)
+        .bind(&l.job)
+        .bind(l.attempt)
+        .execute(p)
+        .await?
+        .rows_affected()
+    });
+    Ok(r == 1)
 }
 
 /// An attempt that died (a panic): the job goes back to the queue, or fails with `reason`
 /// once it has had `max_attempts`. Returns the new status, None when the claim is stale.
 pub async fn attempt_lost(
-    pool: &SqlitePool,
+    pool: &Pool,
     l: &Lease,
     reason: &str,
     max_attempts: u32,
 ) -> sqlx::Result<Option<JobStatus>> {
     let now = now_ms();
-    let status: Option<String> = sqlx::query_scalar(
-        "UPDATE jobs SET
-             status = CASE WHEN attempts - requeues >= ?1 THEN 'failed' ELSE 'queued' END,
-             error = CASE WHEN attempts - requeues >= ?1 THEN ?2 ELSE NULL END,
-             finished_at = CASE WHEN attempts - requeues >= ?1 THEN ?3 ELSE NULL END,
-             progress = CASE WHEN attempts - requeues >= ?1 THEN progress ELSE 0 END,
-             lease_expires_at = NULL, updated_at = ?3
-         WHERE id = ?4 AND attempts = ?5 AND status = 'running'
-         RETURNING status",
-    )
-    .bind(i64::from(max_attempts))
-    .bind(format!("{reason} (in each of {max_attempts} attempts)"))
-    .bind(now)
-    .bind(&l.job)
-    .bind(l.attempt)
-    .fetch_optional(pool)
-    .await?;
+    let status: Option<String> = with_pool!(pool, p => {
+        sqlx::query_scalar(
+            "UPDATE jobs SET
+                 status = CASE WHEN attempts - requeues >= $1 THEN 'failed' ELSE 'queued' END,
+                 error = CASE WHEN attempts - requeues >= $1 THEN $2 ELSE NULL END,
+                 finished_at = CASE WHEN attempts - requeues >= $1 THEN $3 ELSE NULL END,
+                 progress = CASE WHEN attempts - requeues >= $1 THEN progress ELSE 0 END,
+                 lease_expires_at = NULL, updated_at = $3
+             WHERE id = $4 AND attempts = $5 AND status = 'running'
+             RETURNING status",
+        )
+        .bind(i64::from(max_attempts))
+        .bind(format!("{reason} (in each of {max_attempts} attempts)"))
+        .bind(now)
+        .bind(&l.job)
+        .bind(l.attempt)
+        .fetch_optional(p)
+        .await?
+    });
     Ok(status.as_deref().and_then(JobStatus::parse))
 }
 
 /// Puts a running job back in the queue (a graceful shutdown), counting the requeue so that
 /// the claim does not count as a crash; false when the claim is stale.
-pub async fn requeue(pool: &SqlitePool, l: &Lease) -> sqlx::Result<bool> {
-    let r = sqlx::query(
-        "UPDATE jobs SET status = 'queued', progress = 0, lease_expires_at = NULL, requeues = requeues + 1,
-             updated_at = ?
-         WHERE id = ? AND attempts = ? AND status = 'running'",
-    )
-    .bind(now_ms())
-    .bind(&l.job)
-    .bind(l.attempt)
-    .execute(pool)
-    .await?;
-    Ok(r.rows_affected() == 1)
+pub async fn requeue(pool: &Pool, l: &Lease) -> sqlx::Result<bool> {
+    let r = with_pool!(pool, p => {
+        sqlx::query(
+            "UPDATE jobs SET status = 'queued', progress = 0, lease_expires_at = NULL, requeues = requeues + 1,
+                 updated_at = $1
+             WHERE id = $2 AND attempts = $3 AND status = 'running'",
+        )
+        .bind(now_ms())
+        .bind(&l.job)
+        .bind(l.attempt)
+        .execute(p)
+        .await?
+        .rows_affected()
+    });
+    Ok(r == 1)
 }
 
 /// Jobs whose lease ran out (their worker died or stalled): back to the queue, or failed once
-/// they have had `max_attempts`. Returns (id, new status, attempts) of each.
-pub async fn requeue_expired(
-    pool: &SqlitePool,
-    max_attempts: u32,
-) -> sqlx::Result<Vec<(String, String, i64)>> {
+/// they have had `max_attempts`. Returns (id, new status, attempts) of each. Reapers in several
+/// processes may run at once: each expired job is taken back by exactly one (the second
+/// `UPDATE` finds it no longer running).
+pub async fn requeue_expired(pool: &Pool, max_attempts: u32) -> sqlx::Result<Vec<(String, String, i64)>> {
     let now = now_ms();
-    sqlx::query_as(
-        "UPDATE jobs SET
-             status = CASE WHEN attempts - requeues >= ?1 THEN 'failed' ELSE 'queued' END,
-             error = CASE WHEN attempts - requeues >= ?1
-                 THEN 'the worker stopped renewing its lease in each of ' || (attempts - requeues) || ' attempts (it died or stalled)'
-                 ELSE NULL END,
-             finished_at = CASE WHEN attempts - requeues >= ?1 THEN ?2 ELSE NULL END,
-             progress = CASE WHEN attempts - requeues >= ?1 THEN progress ELSE 0 END,
-             lease_expires_at = NULL, updated_at = ?2
-         WHERE status = 'running' AND lease_expires_at < ?2
-         RETURNING id, status, attempts",
-    )
-    .bind(i64::from(max_attempts))
-    .bind(now)
-    .fetch_all(pool)
-    .await
+    with_pool!(pool, p => {
+        sqlx::query_as(
+            "UPDATE jobs SET
+                 status = CASE WHEN attempts - requeues >= $1 THEN 'failed' ELSE 'queued' END,
+                 error = CASE WHEN attempts - requeues >= $1
+                     THEN 'the worker stopped renewing its lease in each of ' || (attempts - requeues) || ' attempts (it died or stalled)'
+                     ELSE NULL END,
+                 finished_at = CASE WHEN attempts - requeues >= $1 THEN $2 ELSE NULL END,
+                 progress = CASE WHEN attempts - requeues >= $1 THEN progress ELSE 0 END,
+                 lease_expires_at = NULL, updated_at = $2
+             WHERE status = 'running' AND lease_expires_at < $2
+             RETURNING id, status, attempts",
+        )
+        .bind(i64::from(max_attempts))
+        .bind(now)
+        .fetch_all(p)
+        .await
+    })
 }
 
 /// What a cancel request found.
@@ -317,48 +360,52 @@ pub enum Cancel {
     NotFound,
 }
 
-pub async fn cancel(pool: &SqlitePool, id: Uuid) -> sqlx::Result<Cancel> {
-    let mut tx = begin_write(pool).await?;
-    let status: Option<String> = sqlx::query_scalar("SELECT status FROM jobs WHERE id = ?")
-        .bind(id.to_string())
-        .fetch_optional(&mut *tx)
-        .await?;
-    let Some(status) = status.as_deref().and_then(JobStatus::parse) else {
-        return Ok(Cancel::NotFound);
-    };
-    if status.is_final() {
-        return Ok(Cancel::Finished(status));
-    }
+pub async fn cancel(pool: &Pool, id: Uuid) -> sqlx::Result<Cancel> {
+    let find = format!("SELECT status FROM jobs WHERE id = $1{}", pool.dialect().for_update());
     let now = now_ms();
-    sqlx::query(
-        "UPDATE jobs SET status = 'canceled', lease_expires_at = NULL, finished_at = ?1, updated_at = ?1 WHERE id = ?2",
-    )
-    .bind(now)
-    .bind(id.to_string())
-    .execute(&mut *tx)
-    .await?;
-    tx.commit().await?;
-    Ok(Cancel::Canceled { was: status })
+    with_pool!(pool, p => {
+        let mut tx = p.begin_write().await?;
+        let status: Option<String> =
+            sqlx::query_scalar(&find).bind(id.to_string()).fetch_optional(&mut *tx).await?;
+        let Some(status) = status.as_deref().and_then(JobStatus::parse) else {
+            return Ok(Cancel::NotFound);
+        };
+        if status.is_final() {
+            return Ok(Cancel::Finished(status));
+        }
+        sqlx::query(
+            "UPDATE jobs SET status = 'canceled', lease_expires_at = NULL, finished_at = $1, updated_at = $1 WHERE id = $2",
+        )
+        .bind(now)
+        .bind(id.to_string())
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        Ok(Cancel::Canceled { was: status })
+    })
 }
 
 /// Cancels every queued or running job of a batch; returns (id, previous status) of each.
-pub async fn cancel_batch(pool: &SqlitePool, batch: Uuid) -> sqlx::Result<Vec<(String, JobStatus)>> {
-    let mut tx = begin_write(pool).await?;
-    let open: Vec<(String, String)> =
-        sqlx::query_as("SELECT id, status FROM jobs WHERE batch_id = ? AND status IN ('queued', 'running')")
-            .bind(batch.to_string())
-            .fetch_all(&mut *tx)
-            .await?;
+pub async fn cancel_batch(pool: &Pool, batch: Uuid) -> sqlx::Result<Vec<(String, JobStatus)>> {
+    let find = format!(
+        "SELECT id, status FROM jobs WHERE batch_id = $1 AND status IN ('queued', 'running'){}",
+        pool.dialect().for_update()
+    );
     let now = now_ms();
-    sqlx::query(
-        "UPDATE jobs SET status = 'canceled', lease_expires_at = NULL, finished_at = ?1, updated_at = ?1
-         WHERE batch_id = ?2 AND status IN ('queued', 'running')",
-    )
-    .bind(now)
-    .bind(batch.to_string())
-    .execute(&mut *tx)
-    .await?;
-    tx.commit().await?;
+    let open: Vec<(String, String)> = with_pool!(pool, p => {
+        let mut tx = p.begin_write().await?;
+        let open = sqlx::query_as(&find).bind(batch.to_string()).fetch_all(&mut *tx).await?;
+        sqlx::query(
+            "UPDATE jobs SET status = 'canceled', lease_expires_at = NULL, finished_at = $1, updated_at = $1
+             WHERE batch_id = $2 AND status IN ('queued', 'running')",
+        )
+        .bind(now)
+        .bind(batch.to_string())
+        .execute(&mut *tx)
+        .await?;
+        tx.commit().await?;
+        open
+    });
     Ok(open
         .into_iter()
         .map(|(id, s)| (id, JobStatus::parse(&s).expect("the schema's CHECK admits only known statuses")))

@@ -1,20 +1,19 @@
 //! The `results` table: exactly one result per job (its primary key is the job), written in
 //! the same transaction that marks the job done.
 
+use super::{with_pool, Pool};
 use serde::Deserialize;
-use sqlx::SqlitePool;
 use uuid::Uuid;
 
 /// The stored result JSON of a job, as text.
-pub async fn get(pool: &SqlitePool, job: Uuid) -> sqlx::Result<Option<String>> {
-    sqlx::query_scalar("SELECT result FROM results WHERE job_id = ?")
-        .bind(job.to_string())
-        .fetch_optional(pool)
-        .await
+pub async fn get(pool: &Pool, job: Uuid) -> sqlx::Result<Option<String>> {
+    with_pool!(pool, p => {
+        sqlx::query_scalar("SELECT result FROM results WHERE job_id = $1").bind(job.to_string()).fetch_optional(p).await
+    })
 }
 
-pub async fn count(pool: &SqlitePool) -> sqlx::Result<i64> {
-    sqlx::query_scalar("SELECT count(*) FROM results").fetch_one(pool).await
+pub async fn count(pool: &Pool) -> sqlx::Result<i64> {
+    with_pool!(pool, p => sqlx::query_scalar("SELECT count(*) FROM results").fetch_one(p).await)
 }
 
 /// Which results `/v1/statistics` aggregates.
@@ -58,45 +57,38 @@ impl SummaryRow {
     }
 }
 
-/// Writes the summary row of a done job's result, in the transaction that stores the result;
-/// a result without a readable summary gets none (the statistics count it `unreadable`).
-pub async fn insert_summary(
-    tx: &mut sqlx::SqliteConnection,
-    job: &str,
-    result: &serde_json::Value,
-) -> sqlx::Result<()> {
-    match SummaryRow::of(result) {
-        Some(row) => insert_summary_row(tx, job, result.get("model").and_then(|m| m.as_str()), &row).await,
-        None => Ok(()),
-    }
-}
+/// The statement that writes a summary row (`SummaryRow::of`), bound by
+/// [`insert_summary_row!`].
+pub const INSERT_SUMMARY: &str =
+    "INSERT INTO result_summaries (job_id, model, outcome_class, v_over_v_esc, impact_angle_deg,
+         water_retention, largest_fraction, q_r_over_q_star_rd, ls12_largest_fraction, fragments)
+     VALUES ($1, $2, $3, $4, $5, $6, $7, $8, $9, $10)";
 
-/// Writes a summary row made before (`SummaryRow::of`), with the model that answered.
-pub async fn insert_summary_row(
-    tx: &mut sqlx::SqliteConnection,
-    job: &str,
-    model: Option<&str>,
-    row: &SummaryRow,
-) -> sqlx::Result<()> {
-    sqlx::query(
-        "INSERT INTO result_summaries (job_id, model, outcome_class, v_over_v_esc, impact_angle_deg,
-             water_retention, largest_fraction, q_r_over_q_star_rd, ls12_largest_fraction, fragments)
-         VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, ?)",
-    )
-    .bind(job)
-    .bind(model)
-    .bind(&row.outcome_class)
-    .bind(row.v_over_v_esc)
-    .bind(row.impact_angle_deg)
-    .bind(row.water_retention)
-    .bind(row.largest_fraction)
-    .bind(row.q_r_over_q_star_rd)
-    .bind(row.ls12_largest_fraction)
-    .bind(row.fragments)
-    .execute(tx)
-    .await?;
-    Ok(())
+/// `insert_summary_row!(tx, job, model, row)`: writes a done job's summary row in the
+/// transaction `tx` (of either backend) that stores its result, with the model that answered;
+/// a result without a readable summary gets none (the statistics count it `unreadable`).
+/// Exported for the statistics benchmark, which fills a store with synthetic results.
+#[macro_export]
+macro_rules! insert_summary_row {
+    ($tx:expr, $job:expr, $model:expr, $row:expr) => {{
+        let row: &$crate::db::results::SummaryRow = $row;
+        sqlx::query($crate::db::results::INSERT_SUMMARY)
+            .bind($job)
+            .bind($model)
+            .bind(row.outcome_class.as_str())
+            .bind(row.v_over_v_esc)
+            .bind(row.impact_angle_deg)
+            .bind(row.water_retention)
+            .bind(row.largest_fraction)
+            .bind(row.q_r_over_q_star_rd)
+            .bind(row.ls12_largest_fraction)
+            .bind(row.fragments)
+            .execute(&mut *$tx)
+            .await
+            .map(|_| ())
+    }};
 }
+pub use crate::insert_summary_row;
 
 /// What the statistics aggregate over a scope.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -112,19 +104,26 @@ pub struct Summaries {
 /// The summaries of the done jobs in scope, from `result_summaries` (numbers only: no result
 /// JSON is read), and the counts of misses and of done jobs without a readable summary.
 ///
-/// The rows cross from SQLite as one row of comma-joined columns (`group_concat`, every
-/// aggregate seeing the rows in the same order; an absent figure is an empty entry): sqlx's
-/// SQLite driver hands rows over one at a time at about a microsecond per value, so 100,000
+/// The rows cross from the database as one row of comma-joined columns (`string_agg`, which
+/// SQLite and PostgreSQL both have; every aggregate sees the rows in the same order, and only
+/// the rows that have a summary: an absent figure of one is an empty entry): sqlx's SQLite
+/// driver hands rows over one at a time at about a microsecond per value, so 100,000
 /// summaries took a second as rows and take tens of milliseconds this way. Figures travel as
-/// SQLite's text of a REAL, 15 significant digits.
-pub async fn summaries(pool: &SqlitePool, scope: &Scope) -> sqlx::Result<Summaries> {
-    let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+/// the database's text of a float: SQLite's 15 significant digits, PostgreSQL's shortest text
+/// that reads back exactly.
+pub async fn summaries(pool: &Pool, scope: &Scope) -> sqlx::Result<Summaries> {
+    let row: ConcatenatedRow = with_pool!(pool, p => {
+    let mut q = sqlx::QueryBuilder::new(
         "SELECT count(*) FILTER (WHERE j.status = 'no_contact'),
                 count(*) FILTER (WHERE j.status = 'done' AND s.job_id IS NULL),
-                group_concat(s.outcome_class), group_concat(s.v_over_v_esc), group_concat(s.impact_angle_deg),
-                group_concat(coalesce(s.water_retention, '')), group_concat(s.largest_fraction),
-                group_concat(coalesce(s.q_r_over_q_star_rd, '')), group_concat(coalesce(s.ls12_largest_fraction, '')),
-                group_concat(s.fragments)
+                string_agg(s.outcome_class, ','),
+                string_agg(CAST(s.v_over_v_esc AS TEXT), ','),
+                string_agg(CAST(s.impact_angle_deg AS TEXT), ','),
+                string_agg(CASE WHEN s.job_id IS NOT NULL THEN coalesce(CAST(s.water_retention AS TEXT), '') END, ','),
+                string_agg(CAST(s.largest_fraction AS TEXT), ','),
+                string_agg(CASE WHEN s.job_id IS NOT NULL THEN coalesce(CAST(s.q_r_over_q_star_rd AS TEXT), '') END, ','),
+                string_agg(CASE WHEN s.job_id IS NOT NULL THEN coalesce(CAST(s.ls12_largest_fraction AS TEXT), '') END, ','),
+                string_agg(CAST(s.fragments AS TEXT), ',')
          FROM jobs j
          JOIN batches b ON b.id = j.batch_id
          LEFT JOIN result_summaries s ON s.job_id = j.id AND j.status = 'done'
@@ -147,7 +146,8 @@ pub async fn summaries(pool: &SqlitePool, scope: &Scope) -> sqlx::Result<Summari
     if let Some(owner) = &scope.owner {
         q.push(" AND b.owner = ").push_bind(owner.clone());
     }
-    let row: ConcatenatedRow = q.build_query_as().fetch_one(pool).await?;
+    q.build_query_as().fetch_one(p).await?
+    });
     let (no_contact, mut unreadable, classes, speeds, angles, water, largest, q_r, ls12, fragments) = row;
     // Each figure column as numbers: Some(None) an empty entry, None one that is no number.
     let figures = |column: &Option<String>| -> Vec<Option<Option<f64>>> {
@@ -231,12 +231,13 @@ pub struct Listing {
 /// Up to `limit` answers in scope after `after` (a batch's sequence number and a record
 /// index), in batch order and then record order.
 pub async fn answers(
-    pool: &SqlitePool,
+    pool: &Pool,
     scope: &Listing,
     after: Option<(i64, i64)>,
     limit: u32,
 ) -> sqlx::Result<Vec<RecordAnswer>> {
-    let mut q = sqlx::QueryBuilder::<sqlx::Sqlite>::new(
+    with_pool!(pool, p => {
+    let mut q = sqlx::QueryBuilder::new(
         "SELECT b.seq AS batch_seq, b.id AS batch_id, br.idx, j.id AS job_id, j.encounter_id, j.status,
                 j.error, r.result
          FROM batch_records br
@@ -259,7 +260,8 @@ pub async fn answers(
         q.push(" OR (b.seq = ").push_bind(seq).push(" AND br.idx > ").push_bind(idx).push("))");
     }
     q.push(" ORDER BY b.seq, br.idx LIMIT ").push_bind(i64::from(limit));
-    q.build_query_as().fetch_all(pool).await
+    q.build_query_as().fetch_all(p).await
+    })
 }
 
 #[cfg(test)]

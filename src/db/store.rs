@@ -1,22 +1,20 @@
 //! [`Store`]: the one interface the API and the workers talk to — batches, jobs, results,
 //! checkpoints and statistics — with typed rows (statuses as [`JobStatus`], ids as UUIDs).
-//! Behind it today is SQLite's file (the tables' modules hold the SQL); a second backend
-//! (PostgreSQL, for workers on several machines) implements the same methods on its own
-//! dialect and migrations. Nothing outside `db` sees a connection pool.
+//! Behind it is SQLite's file or a PostgreSQL database ([`super::Location`]); the tables'
+//! modules hold the SQL, written once for both. Nothing outside `db` sees a connection pool.
 
 use super::batches::{self, BatchRow, NewBatch, NewJob, Submission};
 use super::jobs::{self, Cancel, Claimed, JobRow, JobStatus, Lease, ListFilter};
 use super::results::{self, Listing, RecordAnswer, Scope, Summaries};
-use super::{checkpoints, Pragmas};
-use sqlx::SqlitePool;
-use std::path::Path;
+use super::workers::{self, HostWorkers, Presence};
+use super::{checkpoints, Connection, Location, Pool};
 use std::time::Duration;
 use uuid::Uuid;
 
 /// The store (module docs). Cheap to clone: it shares its connections.
 #[derive(Clone, Debug)]
 pub struct Store {
-    pool: SqlitePool,
+    pool: Pool,
 }
 
 /// A batch's jobs in one status: how many, and their summed progress.
@@ -49,16 +47,16 @@ fn status_of(s: &str) -> JobStatus {
 }
 
 impl Store {
-    /// The API's store on the database file at `path`, created and migrated if needed
+    /// The API's store at `location`, created (an SQLite file) and migrated if needed
     /// ([`super::open`]).
-    pub async fn open(path: &Path) -> anyhow::Result<Self> {
-        Ok(Store { pool: super::open(path).await? })
+    pub async fn open(location: &Location) -> anyhow::Result<Self> {
+        Ok(Store { pool: super::open(location).await? })
     }
 
-    /// The workers' store on the same file, with connections of their own
+    /// The workers' store at the same place, with connections of their own
     /// ([`super::open_for_workers`]).
-    pub async fn open_for_workers(path: &Path, workers: usize) -> anyhow::Result<Self> {
-        Ok(Store { pool: super::open_for_workers(path, workers).await? })
+    pub async fn open_for_workers(location: &Location, workers: usize) -> anyhow::Result<Self> {
+        Ok(Store { pool: super::open_for_workers(location, workers).await? })
     }
 
     pub async fn close(&self) {
@@ -66,8 +64,16 @@ impl Store {
     }
 
     /// The connection settings, for the start-up log and `/healthz`.
-    pub async fn pragmas(&self) -> sqlx::Result<Pragmas> {
-        super::pragmas(&self.pool).await
+    pub async fn connection(&self) -> sqlx::Result<Connection> {
+        super::connection(&self.pool).await
+    }
+
+    /// `sqlite` or `postgres`.
+    pub fn backend(&self) -> &'static str {
+        match self.pool.dialect() {
+            super::Dialect::Sqlite => "sqlite",
+            super::Dialect::Postgres => "postgres",
+        }
     }
 
     /// Whether the store takes writes now (`/healthz`).
@@ -180,6 +186,24 @@ impl Store {
             .into_iter()
             .map(|(id, status, attempts)| Expired { id, status: status_of(&status), attempts })
             .collect())
+    }
+
+    // The worker processes on the store.
+
+    pub async fn announce(&self, p: &Presence, started: i64, lease: Duration) -> sqlx::Result<()> {
+        workers::announce(&self.pool, p, started, lease).await
+    }
+
+    pub async fn leave(&self, name: &str) -> sqlx::Result<()> {
+        workers::leave(&self.pool, name).await
+    }
+
+    pub async fn remove_expired_workers(&self) -> sqlx::Result<Vec<String>> {
+        workers::remove_expired(&self.pool).await
+    }
+
+    pub async fn workers_by_host(&self) -> sqlx::Result<Vec<HostWorkers>> {
+        workers::by_host(&self.pool).await
     }
 
     // Checkpoints.

@@ -1,6 +1,7 @@
 //! The workers: N tasks that each claim one job at a time and run it on their own rayon pool
 //! (the run itself happens on `spawn_blocking`, never on the async runtime's threads), plus a
-//! reaper that puts jobs with expired leases back in the queue.
+//! reaper that puts jobs with expired leases back in the queue and keeps the process's row in
+//! the store's list of worker processes (`db::workers`) alive.
 
 pub mod cancel;
 pub mod checkpoints;
@@ -44,13 +45,17 @@ pub struct WorkerContext {
 /// A process's default worker name: `host:pid`, the host from the kernel (Linux) or
 /// `$HOSTNAME`.
 pub fn default_name() -> String {
-    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+    format!("{}:{}", hostname(), std::process::id())
+}
+
+/// This machine's name, from the kernel (Linux) or `$HOSTNAME`.
+pub fn hostname() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
         .ok()
         .map(|h| h.trim().to_owned())
         .filter(|h| !h.is_empty())
         .or_else(|| std::env::var("HOSTNAME").ok())
-        .unwrap_or_else(|| "localhost".to_owned());
-    format!("{host}:{}", std::process::id())
+        .unwrap_or_else(|| "localhost".to_owned())
 }
 
 /// The running workers and reaper.
@@ -62,7 +67,8 @@ pub struct Workers {
 impl Workers {
     /// Starts `n` workers, each with a rayon pool of `ctx.threads_per_job` threads, and the
     /// reaper (which also requeues, at once, the jobs a crashed predecessor left behind once
-    /// their leases expire).
+    /// their leases expire). A process with workers is listed among the store's worker
+    /// processes while it runs.
     pub fn spawn(ctx: Arc<WorkerContext>, n: usize) -> anyhow::Result<Self> {
         let (shutdown, rx) = watch::channel(false);
         let mut handles = Vec::with_capacity(n + 1);
@@ -73,7 +79,7 @@ impl Workers {
                 .build()?;
             handles.push(tokio::spawn(work(index, ctx.clone(), Arc::new(pool), rx.clone())));
         }
-        handles.push(tokio::spawn(reap(ctx, rx)));
+        handles.push(tokio::spawn(reap(ctx, n, rx)));
         Ok(Self { handles, shutdown })
     }
 
@@ -112,12 +118,34 @@ async fn work(
     }
 }
 
-async fn reap(ctx: Arc<WorkerContext>, mut shutdown: watch::Receiver<bool>) {
+async fn reap(ctx: Arc<WorkerContext>, slots: usize, mut shutdown: watch::Receiver<bool>) {
+    let presence = (slots > 0).then(|| crate::db::workers::Presence {
+        name: ctx.name.clone(),
+        host: hostname(),
+        slots: slots as i64,
+        threads_per_job: ctx.threads_per_job as i64,
+    });
+    let started = crate::db::now_ms();
     let mut tick = tokio::time::interval(ctx.queue.heartbeat());
     while !*shutdown.borrow() {
         tokio::select! {
             _ = tick.tick() => {}
             _ = shutdown.changed() => break,
+        }
+        // Live for a lease from now: renewed every heartbeat, so it lapses only when the
+        // process dies or stalls as long as a job's lease would.
+        if let Some(p) = &presence {
+            if let Err(e) = ctx.store.announce(p, started, ctx.queue.lease).await {
+                tracing::error!(error = %e, "renewing this worker process's presence failed");
+            }
+        }
+        match ctx.store.remove_expired_workers().await {
+            Ok(gone) => {
+                for name in &gone {
+                    tracing::warn!(worker = %name, "a worker process stopped renewing its presence");
+                }
+            }
+            Err(e) => tracing::error!(error = %e, "removing expired worker processes failed"),
         }
         match ctx.store.requeue_expired(ctx.queue.max_attempts).await {
             Ok(jobs) => {
@@ -129,6 +157,11 @@ async fn reap(ctx: Arc<WorkerContext>, mut shutdown: watch::Receiver<bool>) {
                 }
             }
             Err(e) => tracing::error!(error = %e, "requeueing expired leases failed"),
+        }
+    }
+    if presence.is_some() {
+        if let Err(e) = ctx.store.leave(&ctx.name).await {
+            tracing::warn!(error = %e, "removing this worker process from the store's list failed");
         }
     }
 }

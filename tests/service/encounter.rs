@@ -598,7 +598,20 @@ async fn two_sph_jobs_keep_their_leases_under_a_read_flood_and_match_collide_enc
 #[tokio::test]
 async fn a_real_job_resumes_on_another_worker_process_from_the_checkpoint_in_the_store() {
     let dir = scratch();
-    let db = db_path(&dir);
+    resume_on_another_worker(&dir, &TestStore::sqlite(&dir)).await;
+}
+
+/// The same with the state in a PostgreSQL database (a `bytea`), as between two machines.
+#[tokio::test]
+async fn a_real_job_resumes_on_another_worker_process_from_the_checkpoint_in_postgresql() {
+    let dir = scratch();
+    if let Some(store) = TestStore::postgres("a_real_job_resumes_in_postgresql").await {
+        resume_on_another_worker(&dir, &store).await;
+    }
+}
+
+async fn resume_on_another_worker(dir: &tempfile::TempDir, store: &TestStore) {
+    let db = store.db.clone();
     let server = Server::start_runner(
         &db,
         Runner::Encounter,
@@ -633,15 +646,14 @@ async fn a_real_job_resumes_on_another_worker_process_from_the_checkpoint_in_the
     assert_eq!(status, 202, "{created}");
     let id = job_ids(&created)[0].clone();
     let stored = || async {
-        let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db))
-            .await
-            .unwrap();
-        let row: Option<(i64, i64)> =
-            sqlx::query_as("SELECT attempt, bytes FROM checkpoints WHERE job_id = ?")
+        let pool = store.pool().await;
+        let row: Option<(i64, i64)> = collide::with_pool!(&pool, p => {
+            sqlx::query_as("SELECT attempt, bytes FROM checkpoints WHERE job_id = $1")
                 .bind(&id)
-                .fetch_optional(&pool)
+                .fetch_optional(p)
                 .await
-                .unwrap();
+                .unwrap()
+        });
         pool.close().await;
         row
     };
@@ -673,6 +685,6 @@ async fn a_real_job_resumes_on_another_worker_process_from_the_checkpoint_in_the
     .await;
     assert_eq!(done["attempts"], 2, "{done}");
     assert!(stored().await.is_none(), "the stored state of a finished job is removed");
-    assert_result_is_the_uninterrupted_runs(&c, &server, &dir, &id, "the job resumed elsewhere").await;
+    assert_result_is_the_uninterrupted_runs(&c, &server, dir, &id, "the job resumed elsewhere").await;
     println!("resumed on worker B at {resumed:.3} after SIGKILL of A at {before_kill:.3} ({bytes} B stored)");
 }

@@ -1,6 +1,7 @@
-//! A report, not a check: `/v1/statistics` over 100,000 stored results. Run it with
+//! A report, not a check: `/v1/statistics` over 100,000 stored results, on SQLite and (where
+//! `COLLIDE_TEST_POSTGRES` names a server) on PostgreSQL. Run it with
 //! `cargo nextest run --release --test service --run-ignored only statistics_scale --no-capture`.
-//! It builds the database once through the server (schema and migrations), fills it with
+//! It builds each store once through the server (schema and migrations), fills it with
 //! synthetic done jobs, results and summary rows in one transaction, restarts the server on it
 //! and times global and campaign statistics, and a job lookup beside them for scale.
 
@@ -19,20 +20,25 @@ fn percentile(mut xs: Vec<f64>, p: f64) -> f64 {
 #[ignore = "a report, not a check: prints timings"]
 async fn statistics_over_a_hundred_thousand_results() {
     let dir = scratch();
-    let db = db_path(&dir);
-    let mut server = Server::start(&db, &["--workers", "1"]);
+    for store in TestStore::both(&dir, "statistics_scale").await {
+        report(&store).await;
+    }
+}
+
+async fn report(store: &TestStore) {
+    let db = &store.db;
+    let mut server = Server::start(db, &["--workers", "1"]);
     server.terminate(Duration::from_secs(30));
     let built = Instant::now();
-    let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db))
-        .await
-        .unwrap();
-    let mut tx = pool.begin().await.unwrap();
+    let pool = store.pool().await;
+    collide::with_pool!(&pool, p => {
+    let mut tx = p.begin().await.unwrap();
     // A result of realistic size: the summary and a few kB standing for bodies and fragments.
     let padding = "x".repeat(4000);
     for b in 0..100 {
         let batch = format!("00000000-0000-7000-8000-{b:012}");
         sqlx::query(
-            "INSERT INTO batches (id, owner, campaign, run, model, warnings, created_at) VALUES (?, '', ?, '{}', 'sph', '[]', 0)",
+            "INSERT INTO batches (id, owner, campaign, run, model, warnings, created_at) VALUES ($1, '', $2, '{}', 'sph', '[]', 0)",
         )
         .bind(&batch)
         .bind(format!("c{}", b % 10))
@@ -53,7 +59,7 @@ async fn statistics_over_a_hundred_thousand_results() {
             let result = json!({"model": "sph", "summary": summary, "bodies": padding});
             sqlx::query(
                 "INSERT INTO jobs (id, batch_id, encounter_id, record, status, progress, created_at, updated_at)
-                 VALUES (?, ?, ?, '{}', 'done', 1, 0, 0)",
+                 VALUES ($1, $2, $3, '{}', 'done', 1, 0, 0)",
             )
             .bind(&job)
             .bind(&batch)
@@ -61,20 +67,22 @@ async fn statistics_over_a_hundred_thousand_results() {
             .execute(&mut *tx)
             .await
             .unwrap();
-            sqlx::query("INSERT INTO results (job_id, result, created_at) VALUES (?, ?, 0)")
+            sqlx::query("INSERT INTO results (job_id, result, created_at) VALUES ($1, $2, 0)")
                 .bind(&job)
                 .bind(result.to_string())
                 .execute(&mut *tx)
                 .await
                 .unwrap();
-            collide::db::results::insert_summary(&mut tx, &job, &result).await.unwrap();
+            let row = collide::db::results::SummaryRow::of(&result).expect("a whole summary");
+            collide::db::results::insert_summary_row!(tx, job.as_str(), Some("sph"), &row).unwrap();
         }
     }
     tx.commit().await.unwrap();
+    });
     pool.close().await;
-    println!("built {RESULTS} results in {:.1} s", built.elapsed().as_secs_f64());
+    println!("{}: built {RESULTS} results in {:.1} s", store.backend, built.elapsed().as_secs_f64());
 
-    let server = Server::start(&db, &["--workers", "1"]);
+    let server = Server::start(db, &["--workers", "1"]);
     let c = client();
     for (what, url) in [
         ("global", "/v1/statistics"),
@@ -93,7 +101,8 @@ async fn statistics_over_a_hundred_thousand_results() {
             }
         }
         println!(
-            "{what:>20}: p50 {:.1} ms, p90 {:.1} ms (20 requests)",
+            "{:>8} {what:>20}: p50 {:.1} ms, p90 {:.1} ms (20 requests)",
+            store.backend,
             percentile(ms.clone(), 0.5),
             percentile(ms, 0.9)
         );

@@ -295,3 +295,50 @@ pub async fn row_counts(db: &Path) -> (i64, i64, i64) {
     pool.close().await;
     counts
 }
+
+/// A store a test runs on: an SQLite file in the test's scratch folder, or a fresh PostgreSQL
+/// database of its own on the server `COLLIDE_TEST_POSTGRES` names.
+pub struct TestStore {
+    /// What `--db` is given.
+    pub db: PathBuf,
+    pub backend: &'static str,
+}
+
+impl TestStore {
+    pub fn sqlite(dir: &tempfile::TempDir) -> Self {
+        TestStore { db: db_path(dir), backend: "sqlite" }
+    }
+
+    /// A new, empty database on the PostgreSQL server of `COLLIDE_TEST_POSTGRES` (a URL whose
+    /// role may create databases; `.ci/run` starts such a server), or None when it is unset: the
+    /// PostgreSQL half of a test is then skipped, with a line saying so.
+    pub async fn postgres(test: &str) -> Option<Self> {
+        let Ok(admin) = std::env::var("COLLIDE_TEST_POSTGRES") else {
+            println!("{test}: PostgreSQL half skipped (COLLIDE_TEST_POSTGRES is unset; .ci/run sets it)");
+            return None;
+        };
+        let name = format!("collide_test_{}", uuid::Uuid::now_v7().simple());
+        let pool =
+            sqlx::PgPool::connect(&admin).await.expect("COLLIDE_TEST_POSTGRES names a reachable server");
+        sqlx::query(&format!("CREATE DATABASE {name}"))
+            .execute(&pool)
+            .await
+            .expect("the role may create databases");
+        pool.close().await;
+        let mut url = url::Url::parse(&admin).expect("COLLIDE_TEST_POSTGRES is a URL");
+        url.set_path(&name);
+        Some(TestStore { db: PathBuf::from(url.to_string()), backend: "postgres" })
+    }
+
+    /// SQLite's always, and PostgreSQL's where the server is given.
+    pub async fn both(dir: &tempfile::TempDir, test: &str) -> Vec<Self> {
+        let mut stores = vec![Self::sqlite(dir)];
+        stores.extend(Self::postgres(test).await);
+        stores
+    }
+
+    /// The store's connections (migrated), for reading its tables.
+    pub async fn pool(&self) -> collide::db::Pool {
+        collide::db::open(&collide::db::Location::parse(self.db.as_os_str())).await.expect("the store opens")
+    }
+}

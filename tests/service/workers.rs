@@ -1,7 +1,8 @@
 //! Worker processes on one store: `collide serve --workers 0` serves the API alone and three
-//! `collide worker` processes run the jobs on its SQLite file. A worker SIGKILLed while it
-//! holds two jobs loses them to the others once their leases expire, and restarted under the
-//! same name it writes over nothing.
+//! `collide worker` processes run the jobs on its SQLite file, or on one PostgreSQL database
+//! (as they would from several machines). A worker SIGKILLed while it holds two jobs loses them
+//! to the others once their leases expire, and restarted under the same name it writes over
+//! nothing.
 
 use crate::support::*;
 use serde_json::json;
@@ -19,33 +20,68 @@ fn stand_in_worker(db: &Path, name: &str, slots: usize) -> WorkerProcess {
 /// (id, status, attempts, worker, results stored) of every job, and the results' (job, created_at).
 type Rows = (Vec<(String, String, i64, Option<String>, i64)>, Vec<(String, i64)>);
 
-async fn rows(db: &Path) -> Rows {
-    let pool =
-        sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(db)).await.unwrap();
-    let jobs = sqlx::query_as(
-        "SELECT j.id, j.status, j.attempts, j.worker, count(r.job_id) FROM jobs j
-         LEFT JOIN results r ON r.job_id = j.id GROUP BY j.id ORDER BY j.id",
-    )
-    .fetch_all(&pool)
-    .await
-    .unwrap();
-    let results = sqlx::query_as("SELECT job_id, created_at FROM results ORDER BY job_id")
-        .fetch_all(&pool)
+async fn rows(store: &TestStore) -> Rows {
+    let pool = store.pool().await;
+    let rows = collide::with_pool!(&pool, p => {
+        let jobs = sqlx::query_as(
+            "SELECT j.id, j.status, j.attempts, j.worker, count(r.job_id) FROM jobs j
+             LEFT JOIN results r ON r.job_id = j.id GROUP BY j.id, j.status, j.attempts, j.worker ORDER BY j.id",
+        )
+        .fetch_all(p)
         .await
         .unwrap();
+        let results = sqlx::query_as("SELECT job_id, created_at FROM results ORDER BY job_id")
+            .fetch_all(p)
+            .await
+            .unwrap();
+        (jobs, results)
+    });
     pool.close().await;
-    (jobs, results)
+    rows
 }
 
 #[tokio::test]
 async fn three_worker_processes_share_the_queue_and_a_killed_one_loses_its_jobs_to_the_others() {
     let dir = scratch();
-    let db = db_path(&dir);
+    three_workers_and_a_kill(&TestStore::sqlite(&dir)).await;
+}
+
+/// The same on one PostgreSQL database, where claims race through `FOR UPDATE SKIP LOCKED`.
+#[tokio::test]
+async fn three_worker_processes_on_postgresql_share_the_queue_and_a_killed_one_loses_its_jobs() {
+    if let Some(store) = TestStore::postgres("three_worker_processes_on_postgresql").await {
+        three_workers_and_a_kill(&store).await;
+    }
+}
+
+async fn three_workers_and_a_kill(store: &TestStore) {
+    let db = store.db.clone();
+    let started = std::time::Instant::now();
     let server = Server::start(&db, &["--workers", "0", "--lease-seconds", "2"]);
     let mut a = stand_in_worker(&db, "wa", 2);
     let _b = stand_in_worker(&db, "wb", 2);
     let _c = stand_in_worker(&db, "wc", 2);
     let c = client();
+    // /metrics lists the live worker processes by host: three here, two slots each (the API
+    // process, with no workers, is none of them).
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap().trim().to_owned();
+    let metrics_show = |lines: [String; 2]| {
+        let c = c.clone();
+        let url = server.url("/metrics");
+        async move {
+            let metrics = c.get(url).send().await.unwrap().text().await.unwrap();
+            lines.iter().all(|l| metrics.lines().any(|m| m == l)).then_some(())
+        }
+    };
+    let live = |processes: usize| {
+        [
+            format!("collide_workers{{host=\"{host}\"}} {processes}"),
+            format!("collide_worker_slots{{host=\"{host}\"}} {}", 2 * processes),
+        ]
+    };
+    wait_for(Duration::from_secs(10), "three live worker processes", || metrics_show(live(3))).await;
+    let health = get_json(&c, &server.url("/healthz")).await;
+    assert_eq!((&health["status"], &health["store"]), (&json!("ok"), &json!(store.backend)), "{health}");
     // Twelve stand-in jobs of ~3 s of one core each (six at once on this machine's cores).
     let records: Vec<_> = (0..12).map(record).collect();
     let (status, created) =
@@ -62,12 +98,12 @@ async fn three_worker_processes_share_the_queue_and_a_killed_one_loses_its_jobs_
             .collect()
     };
     wait_for(Duration::from_secs(60), "worker wa holding two jobs", || async {
-        (held_by_wa(&rows(&db).await.0).len() == 2).then_some(())
+        (held_by_wa(&rows(store).await.0).len() == 2).then_some(())
     })
     .await;
     a.kill();
     // What the killed process held, as the store has it (its leases still run for 2 s).
-    let held = held_by_wa(&rows(&db).await.0);
+    let held = held_by_wa(&rows(store).await.0);
     assert_eq!(held.len(), 2, "wa held two jobs at the kill");
     // /metrics counts the running jobs by worker process, every process on the store.
     let metrics = c.get(server.url("/metrics")).send().await.unwrap().text().await.unwrap();
@@ -77,7 +113,9 @@ async fn three_worker_processes_share_the_queue_and_a_killed_one_loses_its_jobs_
         (page["jobs"].as_array().unwrap().len() == ids.len()).then_some(())
     })
     .await;
-    let (jobs, results) = rows(&db).await;
+    // The killed process's presence lapsed with its leases, and a reaper removed it.
+    wait_for(Duration::from_secs(10), "two live worker processes", || metrics_show(live(2))).await;
+    let (jobs, results) = rows(store).await;
     assert_eq!(jobs.len(), 12);
     let by_id: HashMap<_, _> =
         jobs.iter().map(|(id, s, n, w, r)| (id.clone(), (s, *n, w.clone(), *r))).collect();
@@ -99,5 +137,14 @@ async fn three_worker_processes_share_the_queue_and_a_killed_one_loses_its_jobs_
     let mut again = stand_in_worker(&db, "wa", 2);
     tokio::time::sleep(Duration::from_secs(3)).await;
     again.terminate(Duration::from_secs(20));
-    assert_eq!(rows(&db).await, (jobs, results), "the restarted worker changed no job and no result");
+    let attempts: i64 = jobs.iter().map(|j| j.2).sum();
+    let jobs_count = jobs.len();
+    assert_eq!(rows(store).await, (jobs, results), "the restarted worker changed no job and no result");
+    println!(
+        "{}: {} jobs, {attempts} attempts ({} retried after the kill), {:.1} s from start to the restarted worker's stop",
+        store.backend,
+        jobs_count,
+        held.len(),
+        started.elapsed().as_secs_f64()
+    );
 }
