@@ -79,7 +79,8 @@ CREATE TABLE batch_records (
 );
 
 -- The figures `/v1/statistics` aggregates, one row per done job's result, written in the same
--- transaction as the result.
+-- transaction as the result. `/v1/statistics` reads `packed`; the numeric columns are for queries
+-- by hand.
 CREATE TABLE result_summaries (
     job_id                TEXT PRIMARY KEY REFERENCES jobs (id) ON DELETE CASCADE,
     model                 TEXT,
@@ -90,7 +91,10 @@ CREATE TABLE result_summaries (
     largest_fraction      DOUBLE PRECISION NOT NULL,
     q_r_over_q_star_rd    DOUBLE PRECISION,
     ls12_largest_fraction DOUBLE PRECISION,
-    fragments             BIGINT NOT NULL
+    fragments             BIGINT NOT NULL,
+    -- The figures as one fixed-width binary record, which the statistics read
+    -- (`SummaryRow::packed`).
+    packed                BYTEA NOT NULL
 );
 
 -- A running SPH job's saved state, one row per job, written only by the attempt that holds the

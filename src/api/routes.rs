@@ -538,7 +538,12 @@ pub async fn statistics(
 /// does not know.
 fn summary_of(row: results::SummaryRow) -> Option<ResultSummary> {
     Some(ResultSummary {
-        outcome_class: serde_json::from_value(serde_json::Value::String(row.outcome_class)).ok()?,
+        outcome_class: serde::Deserialize::deserialize(
+            serde::de::IntoDeserializer::<serde::de::value::Error>::into_deserializer(
+                row.outcome_class.as_str(),
+            ),
+        )
+        .ok()?,
         v_over_v_esc: row.v_over_v_esc,
         impact_angle_deg: row.impact_angle_deg,
         water_retained_in_largest: row.water_retention,

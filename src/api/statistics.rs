@@ -111,10 +111,18 @@ pub struct Statistics {
 
 /// Aggregates the summaries.
 pub fn aggregate(summaries: &[ResultSummary], no_contact: usize) -> Statistics {
-    let mut outcomes = BTreeMap::new();
+    // Counted by class, then named (a handful of classes, so a list beats a map).
+    let mut by_class: Vec<(impact::statistics::OutcomeClass, usize)> = Vec::new();
     for s in summaries {
-        let class = serde_json::to_value(s.outcome_class).expect("classes serialise");
-        *outcomes.entry(class.as_str().unwrap_or("unknown").to_owned()).or_insert(0) += 1;
+        match by_class.iter_mut().find(|(c, _)| *c == s.outcome_class) {
+            Some((_, n)) => *n += 1,
+            None => by_class.push((s.outcome_class, 1)),
+        }
+    }
+    let mut outcomes = BTreeMap::new();
+    for (class, n) in by_class {
+        let class = serde_json::to_value(class).expect("classes serialise");
+        outcomes.insert(class.as_str().unwrap_or("unknown").to_owned(), n);
     }
     if no_contact > 0 {
         outcomes.insert("no_contact".to_owned(), no_contact);

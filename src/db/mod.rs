@@ -157,7 +157,17 @@ pub const BUSY_TIMEOUT: Duration = Duration::from_secs(5);
 /// processes starting at once on one PostgreSQL database migrate it once).
 pub async fn open(location: &Location) -> anyhow::Result<Pool> {
     match location {
-        Location::Sqlite(path) => Ok(Pool::Sqlite(open_sqlite(path).await?)),
+        Location::Sqlite(path) => {
+            let pool = Pool::Sqlite(open_sqlite(path).await?);
+            let packed = results::pack_missing(&pool).await?;
+            if packed > 0 {
+                tracing::info!(
+                    rows = packed,
+                    "wrote the statistics' records of summaries stored before them"
+                );
+            }
+            Ok(pool)
+        }
         Location::Postgres(url) => {
             let pool = PgPoolOptions::new()
                 .max_connections(API_CONNECTIONS)

@@ -206,3 +206,46 @@ async fn summaries_keep_each_jobs_figures_beside_misses() {
         assert_eq!(figures, [(Some(0.25), None), (None, Some(0.5))], "{}", store.backend);
     }
 }
+
+/// Summary rows stored before their packed records existed (`packed` NULL, as the migration
+/// leaves them) get their records when the store is next opened, and then count as before.
+#[tokio::test]
+async fn summaries_stored_before_the_packed_records_get_them_at_the_next_open() {
+    let dir = scratch();
+    let store = TestStore::sqlite(&dir);
+    let pool = store.pool().await;
+    let result = serde_json::json!({"model": "sph", "summary": {
+        "outcome_class": "erosion", "v_over_v_esc": 2.5, "impact_angle_deg": 60.0,
+        "water_retained_in_largest": 0.125, "largest_fraction": 0.4,
+        "q_r_over_q_star_rd": 1.5, "ls12_largest_fraction": 0.45, "fragments": 9}});
+    let job = NewJob {
+        id: Uuid::now_v7(),
+        encounter_id: "e".into(),
+        record: "{}".into(),
+        status: JobStatus::Done,
+        result: Some(batches::NewResult::of(&result)),
+    };
+    let batch = NewBatch {
+        id: Uuid::now_v7(),
+        owner: String::new(),
+        name: None,
+        campaign: None,
+        run: RunSettings::default(),
+        idempotency_key: None,
+        body_sha256: String::new(),
+        warnings: vec![],
+    };
+    let records = [job.id];
+    assert_eq!(batches::submit(&pool, &batch, &[job], &records, 10).await.unwrap(), Submission::Created);
+    let before = collide::db::results::summaries(&pool, &Default::default()).await.unwrap();
+    collide::with_pool!(&pool, p => {
+        sqlx::query("UPDATE result_summaries SET packed = NULL").execute(p).await.unwrap();
+    });
+    let unpacked = collide::db::results::summaries(&pool, &Default::default()).await.unwrap();
+    assert_eq!((unpacked.rows.len(), unpacked.unreadable), (0, 1), "a row without its record is unreadable");
+    pool.close().await;
+    let reopened = store.pool().await;
+    let after = collide::db::results::summaries(&reopened, &Default::default()).await.unwrap();
+    assert_eq!(after, before);
+    assert_eq!(after.rows[0].water_retention, Some(0.125));
+}

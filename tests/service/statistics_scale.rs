@@ -2,7 +2,8 @@
 //! `COLLIDE_TEST_POSTGRES` names a server) on PostgreSQL. Run it with
 //! `cargo nextest run --release --test service --run-ignored only statistics_scale --no-capture`.
 //! It builds each store once through the server (schema and migrations), fills it with
-//! synthetic done jobs, results and summary rows in one transaction, restarts the server on it
+//! synthetic done jobs, results and summary rows in one transaction (then analyses it, and on
+//! PostgreSQL vacuums it, as autovacuum would soon after), restarts the server on it
 //! and times global and campaign statistics, and a job lookup beside them for scale.
 
 use crate::support::*;
@@ -78,6 +79,10 @@ async fn report(store: &TestStore) {
         }
     }
     tx.commit().await.unwrap();
+    // The planner's statistics and (PostgreSQL) the visibility map a store that has been
+    // running has from autovacuum, which a table loaded a moment ago has not yet.
+    let maintenance = if store.backend == "postgres" { "VACUUM ANALYZE" } else { "ANALYZE" };
+    sqlx::query(maintenance).execute(p).await.unwrap();
     });
     pool.close().await;
     println!("{}: built {RESULTS} results in {:.1} s", store.backend, built.elapsed().as_secs_f64());
