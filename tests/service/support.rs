@@ -42,6 +42,7 @@ impl Server {
         };
         let mut command = Command::new(env!("CARGO_BIN_EXE_collide"));
         command
+            .current_dir(working_dir(db))
             .arg("serve")
             .args(["--bind", "127.0.0.1:0", "--db"])
             .arg(db)
@@ -130,6 +131,7 @@ impl WorkerProcess {
             Runner::Encounter => &[],
         };
         let mut child = Command::new(env!("CARGO_BIN_EXE_collide"))
+            .current_dir(working_dir(db))
             .arg("worker")
             .arg("--db")
             .arg(db)
@@ -189,6 +191,25 @@ pub fn refused(args: &[&str]) -> String {
     assert!(!out.status.success(), "the server should have refused to start");
     assert!(out.stdout.is_empty(), "no listening line when start-up fails");
     String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// The folder a test's `collide` process runs in: the SQLite file's, or for a PostgreSQL
+/// store one named after its database under the temporary folder, where the processes keep
+/// their default checkpoint and outputs folders (`./collide.checkpoints`) instead of the
+/// checkout's.
+fn working_dir(db: &Path) -> PathBuf {
+    match db.to_str().and_then(|url| url::Url::parse(url).ok()).filter(|u| u.scheme().starts_with("postgres"))
+    {
+        Some(url) => {
+            let dir = std::env::temp_dir().join(format!("collide-service{}", url.path().replace('/', "-")));
+            std::fs::create_dir_all(&dir).expect("a temporary folder");
+            dir
+        }
+        None => db
+            .parent()
+            .filter(|p| !p.as_os_str().is_empty())
+            .map_or_else(|| PathBuf::from("."), Path::to_path_buf),
+    }
 }
 
 pub fn db_path(dir: &tempfile::TempDir) -> PathBuf {

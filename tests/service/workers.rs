@@ -148,3 +148,61 @@ async fn three_workers_and_a_kill(store: &TestStore) {
         started.elapsed().as_secs_f64()
     );
 }
+
+/// `deploy/slurm/collide-worker.sbatch`, run as Slurm would run one array task (its `#SBATCH`
+/// lines are comments to bash): the worker is named after the array job and task, runs
+/// `COLLIDE_WORKERS` jobs at once on the task's CPUs shared out, shows in `/metrics` by host
+/// with its slots, and at SIGTERM (Slurm's warning before the time limit) leaves cleanly, taking
+/// its presence with it. On PostgreSQL where a server is given, else on SQLite.
+#[tokio::test]
+async fn the_slurm_script_starts_a_worker_named_after_its_array_task() {
+    let dir = scratch();
+    let store = match TestStore::postgres("the_slurm_script").await {
+        Some(pg) => pg,
+        None => TestStore::sqlite(&dir),
+    };
+    let server = Server::start(&store.db, &["--workers", "0", "--lease-seconds", "2"]);
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("deploy/slurm/collide-worker.sbatch");
+    let mut task = std::process::Command::new("bash")
+        .arg(&script)
+        .env("COLLIDE_DB", &store.db)
+        .env("COLLIDE_BIN", env!("CARGO_BIN_EXE_collide"))
+        .env("COLLIDE_WORKERS", "2")
+        .env("COLLIDE_LEASE_SECONDS", "2")
+        .env("COLLIDE_LOG", "warn")
+        .env("SLURM_ARRAY_JOB_ID", "4242")
+        .env("SLURM_ARRAY_TASK_ID", "7")
+        .env("SLURM_CPUS_PER_TASK", "4")
+        .env("TMPDIR", dir.path())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    std::io::BufRead::read_line(&mut std::io::BufReader::new(task.stdout.take().unwrap()), &mut line)
+        .unwrap();
+    let ready: serde_json::Value = serde_json::from_str(&line).unwrap_or_else(|_| panic!("{line:?}"));
+    assert_eq!(ready, json!({"working": "collide-4242_7", "workers": 2}));
+    assert!(
+        dir.path().join("collide-4242_7").join("checkpoints").is_dir(),
+        "checkpoints on the task's scratch"
+    );
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap().trim().to_owned();
+    let c = client();
+    let metric = |processes: usize, slots: usize| {
+        let (c, url, host) = (c.clone(), server.url("/metrics"), host.clone());
+        async move {
+            let m = c.get(url).send().await.unwrap().text().await.unwrap();
+            let shown = |line: String| m.lines().any(|l| l == line);
+            (shown(format!("collide_workers{{host=\"{host}\"}} {processes}"))
+                && shown(format!("collide_worker_slots{{host=\"{host}\"}} {slots}")))
+            .then_some(())
+        }
+    };
+    wait_for(Duration::from_secs(10), "the task's worker in /metrics", || metric(1, 2)).await;
+    // SAFETY: kill(2) on our own child's pid, which we have not yet reaped.
+    assert_eq!(unsafe { libc::kill(task.id() as i32, libc::SIGTERM) }, 0);
+    let status = task.wait().unwrap();
+    assert!(status.success(), "the worker left with {status}");
+    let m = c.get(server.url("/metrics")).send().await.unwrap().text().await.unwrap();
+    assert!(!m.contains(&format!("collide_workers{{host=\"{host}\"}}")), "it took its presence with it: {m}");
+}
