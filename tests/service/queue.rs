@@ -10,8 +10,9 @@ use collide::worker::runner::RunSettings;
 use std::time::Duration;
 use uuid::Uuid;
 
-async fn batch_of(pool: &Pool, n: usize) -> Vec<String> {
-    let batch = NewBatch {
+/// An empty batch of the default run settings, from no caller.
+fn new_batch() -> NewBatch {
+    NewBatch {
         id: Uuid::now_v7(),
         owner: String::new(),
         name: None,
@@ -20,7 +21,11 @@ async fn batch_of(pool: &Pool, n: usize) -> Vec<String> {
         idempotency_key: None,
         body_sha256: String::new(),
         warnings: vec![],
-    };
+    }
+}
+
+async fn batch_of(pool: &Pool, n: usize) -> Vec<String> {
+    let batch = new_batch();
     let new: Vec<NewJob> = (0..n)
         .map(|i| NewJob {
             id: Uuid::now_v7(),
@@ -186,16 +191,7 @@ async fn summaries_keep_each_jobs_figures_beside_misses() {
             job(JobStatus::NoContact, Some(serde_json::json!({"model": "none"}))),
             job(JobStatus::Done, Some(summary(None, Some(0.5)))),
         ];
-        let batch = NewBatch {
-            id: Uuid::now_v7(),
-            owner: String::new(),
-            name: None,
-            campaign: None,
-            run: RunSettings::default(),
-            idempotency_key: None,
-            body_sha256: String::new(),
-            warnings: vec![],
-        };
+        let batch = new_batch();
         let records: Vec<Uuid> = new.iter().map(|j| j.id).collect();
         assert_eq!(batches::submit(&pool, &batch, &new, &records, 10).await.unwrap(), Submission::Created);
         let s = collide::db::results::summaries(&pool, &Default::default()).await.unwrap();
@@ -225,16 +221,7 @@ async fn summaries_stored_before_the_packed_records_get_them_at_the_next_open() 
         status: JobStatus::Done,
         result: Some(batches::NewResult::of(&result)),
     };
-    let batch = NewBatch {
-        id: Uuid::now_v7(),
-        owner: String::new(),
-        name: None,
-        campaign: None,
-        run: RunSettings::default(),
-        idempotency_key: None,
-        body_sha256: String::new(),
-        warnings: vec![],
-    };
+    let batch = new_batch();
     let records = [job.id];
     assert_eq!(batches::submit(&pool, &batch, &[job], &records, 10).await.unwrap(), Submission::Created);
     let before = collide::db::results::summaries(&pool, &Default::default()).await.unwrap();
