@@ -236,3 +236,37 @@ async fn summaries_stored_before_the_packed_records_get_them_at_the_next_open() 
     assert_eq!(after, before);
     assert_eq!(after.rows[0].water_retention, Some(0.125));
 }
+
+/// A cancel reaches a running job through its worker's next write (the heartbeat is refused,
+/// and so is the result), a queued one is never claimed, and a batch's cancel takes every open
+/// job and leaves the finished ones.
+#[tokio::test]
+async fn a_cancel_fences_the_running_worker_and_empties_the_queue() {
+    let dir = scratch();
+    for store in TestStore::both(&dir, "a_cancel_fences").await {
+        let pool = store.pool().await;
+        let ids = batch_of(&pool, 3).await;
+        let running = jobs::claim(&pool, Duration::from_secs(60), "test").await.unwrap().unwrap();
+        let lease = Lease { job: running.id.clone(), attempt: running.attempts };
+        let id = Uuid::parse_str(&running.id).unwrap();
+        assert_eq!(
+            jobs::cancel(&pool, id).await.unwrap(),
+            jobs::Cancel::Canceled { was: JobStatus::Running }
+        );
+        assert!(
+            !jobs::heartbeat(&pool, &lease, 0.5, Duration::from_secs(60)).await.unwrap(),
+            "{}",
+            store.backend
+        );
+        assert!(!jobs::complete(&pool, &lease, &serde_json::json!({})).await.unwrap());
+        assert_eq!(jobs::cancel(&pool, id).await.unwrap(), jobs::Cancel::Finished(JobStatus::Canceled));
+        let second = jobs::claim(&pool, Duration::from_secs(60), "test").await.unwrap().unwrap();
+        assert_eq!(second.id, ids[1]);
+        let batch = Uuid::parse_str(&second.batch_id).unwrap();
+        let mut taken = jobs::cancel_batch(&pool, batch).await.unwrap();
+        taken.sort_by(|a, b| a.0.cmp(&b.0));
+        let want = [(ids[1].clone(), JobStatus::Running), (ids[2].clone(), JobStatus::Queued)];
+        assert_eq!(taken, want, "{}", store.backend);
+        assert!(jobs::claim(&pool, Duration::from_secs(60), "test").await.unwrap().is_none());
+    }
+}
