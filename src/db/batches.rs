@@ -215,7 +215,3 @@ pub async fn status_counts(pool: &Pool, id: Uuid) -> sqlx::Result<Vec<(String, i
         .await
     })
 }
-
-pub async fn count(pool: &Pool) -> sqlx::Result<i64> {
-    with_pool!(pool, p => sqlx::query_scalar("SELECT count(*) FROM batches").fetch_one(p).await)
-}

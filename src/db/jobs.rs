@@ -132,10 +132,6 @@ pub async fn running_by_worker(pool: &Pool) -> sqlx::Result<Vec<(String, i64)>> 
     Ok(processes.into_iter().collect())
 }
 
-pub async fn count(pool: &Pool) -> sqlx::Result<i64> {
-    with_pool!(pool, p => sqlx::query_scalar("SELECT count(*) FROM jobs").fetch_one(p).await)
-}
-
 /// Claims the next queued job, fair across batches: the batch whose last turn is longest past
 /// (batches never served first, oldest of them first), and within it the oldest queued job.
 /// So N batches share the workers round-robin, and a new small batch is not stuck behind a

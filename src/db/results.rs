@@ -12,10 +12,6 @@ pub async fn get(pool: &Pool, job: Uuid) -> sqlx::Result<Option<String>> {
     })
 }
 
-pub async fn count(pool: &Pool) -> sqlx::Result<i64> {
-    with_pool!(pool, p => sqlx::query_scalar("SELECT count(*) FROM results").fetch_one(p).await)
-}
-
 /// Which results `/v1/statistics` aggregates.
 #[derive(Clone, Debug, Default)]
 pub struct Scope {

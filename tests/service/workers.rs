@@ -40,6 +40,21 @@ async fn rows(store: &TestStore) -> Rows {
     rows
 }
 
+/// Some(()) once `/metrics` shows `processes` live worker processes with `slots` slots on `host`.
+async fn live_on_host(
+    c: &reqwest::Client,
+    server: &Server,
+    host: &str,
+    processes: usize,
+    slots: usize,
+) -> Option<()> {
+    let m = c.get(server.url("/metrics")).send().await.unwrap().text().await.unwrap();
+    let shown = |line: String| m.lines().any(|l| l == line);
+    (shown(format!("collide_workers{{host=\"{host}\"}} {processes}"))
+        && shown(format!("collide_worker_slots{{host=\"{host}\"}} {slots}")))
+    .then_some(())
+}
+
 #[tokio::test]
 async fn three_worker_processes_share_the_queue_and_a_killed_one_loses_its_jobs_to_the_others() {
     let dir = scratch();
@@ -65,21 +80,10 @@ async fn three_workers_and_a_kill(store: &TestStore) {
     // /metrics lists the live worker processes by host: three here, two slots each (the API
     // process, with no workers, is none of them).
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap().trim().to_owned();
-    let metrics_show = |lines: [String; 2]| {
-        let c = c.clone();
-        let url = server.url("/metrics");
-        async move {
-            let metrics = c.get(url).send().await.unwrap().text().await.unwrap();
-            lines.iter().all(|l| metrics.lines().any(|m| m == l)).then_some(())
-        }
-    };
-    let live = |processes: usize| {
-        [
-            format!("collide_workers{{host=\"{host}\"}} {processes}"),
-            format!("collide_worker_slots{{host=\"{host}\"}} {}", 2 * processes),
-        ]
-    };
-    wait_for(Duration::from_secs(10), "three live worker processes", || metrics_show(live(3))).await;
+    wait_for(Duration::from_secs(10), "three live worker processes", || {
+        live_on_host(&c, &server, &host, 3, 6)
+    })
+    .await;
     let health = get_json(&c, &server.url("/healthz")).await;
     assert_eq!((&health["status"], &health["store"]), (&json!("ok"), &json!(store.backend)), "{health}");
     // Twelve stand-in jobs of ~3 s of one core each (six at once on this machine's cores).
@@ -114,7 +118,8 @@ async fn three_workers_and_a_kill(store: &TestStore) {
     })
     .await;
     // The killed process's presence lapsed with its leases, and a reaper removed it.
-    wait_for(Duration::from_secs(10), "two live worker processes", || metrics_show(live(2))).await;
+    wait_for(Duration::from_secs(10), "two live worker processes", || live_on_host(&c, &server, &host, 2, 4))
+        .await;
     let (jobs, results) = rows(store).await;
     assert_eq!(jobs.len(), 12);
     let by_id: HashMap<_, _> =
@@ -188,17 +193,10 @@ async fn the_slurm_script_starts_a_worker_named_after_its_array_task() {
     );
     let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap().trim().to_owned();
     let c = client();
-    let metric = |processes: usize, slots: usize| {
-        let (c, url, host) = (c.clone(), server.url("/metrics"), host.clone());
-        async move {
-            let m = c.get(url).send().await.unwrap().text().await.unwrap();
-            let shown = |line: String| m.lines().any(|l| l == line);
-            (shown(format!("collide_workers{{host=\"{host}\"}} {processes}"))
-                && shown(format!("collide_worker_slots{{host=\"{host}\"}} {slots}")))
-            .then_some(())
-        }
-    };
-    wait_for(Duration::from_secs(10), "the task's worker in /metrics", || metric(1, 2)).await;
+    wait_for(Duration::from_secs(10), "the task's worker in /metrics", || {
+        live_on_host(&c, &server, &host, 1, 2)
+    })
+    .await;
     // SAFETY: kill(2) on our own child's pid, which we have not yet reaped.
     assert_eq!(unsafe { libc::kill(task.id() as i32, libc::SIGTERM) }, 0);
     let status = task.wait().unwrap();
