@@ -526,6 +526,7 @@ impl Builder<'_> {
         }
         let water_materials = self.water_materials(&materials)?;
         let mut particles = Particles::default();
+        particles.reserve_exact(built.iter().map(|b| b.points.len()).sum());
         let mut flaw_lists: Vec<Vec<f64>> = Vec::new();
         let mut summaries = Vec::new();
         for (i, (b, body)) in s.bodies.iter().zip(&built).enumerate() {
