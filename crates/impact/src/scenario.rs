@@ -106,7 +106,7 @@ use nalgebra::{Matrix3, Vector3};
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
-use sph::fracture::{seed_flaws, FlawTable};
+use sph::fracture::FlawTable;
 use sph::{Domain, Fracture, Material, ParticleInit, Particles, Rheology, RunConfig};
 use std::path::Path;
 use thiserror::Error;
@@ -527,7 +527,7 @@ impl Builder<'_> {
         let water_materials = self.water_materials(&materials)?;
         let mut particles = Particles::default();
         particles.reserve_exact(built.iter().map(|b| b.points.len()).sum());
-        let mut flaw_lists: Vec<Vec<f64>> = Vec::new();
+        let mut flaw_tables = Vec::new();
         let mut summaries = Vec::new();
         for (i, (b, body)) in s.bodies.iter().zip(&built).enumerate() {
             let first = particles.len();
@@ -545,19 +545,20 @@ impl Builder<'_> {
                     Some(_) => b.single_particle.map(|sp| sp.mass).unwrap_or(0.0),
                     None => rho * spacing.powi(3),
                 };
-                let lists = match (&materials[material as usize].material.fracture, body.single_radius) {
+                let layer_flaws = match (&materials[material as usize].material.fracture, body.single_radius)
+                {
                     (Fracture::GradyKipp(g), None) => {
                         let volume = members.len() as f64 * spacing.powi(3);
                         let mut rng = Pcg64::seed_from_u64(
                             s.seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)
                                 ^ ((i as u64) << 32 | layer_index as u64),
                         );
-                        seed_flaws(members.len(), volume, g.weibull_k, g.weibull_m, &mut rng)
+                        FlawTable::seeded(members.len(), volume, g.weibull_k, g.weibull_m, &mut rng)
                     }
-                    _ => vec![Vec::new(); members.len()],
+                    _ => FlawTable::without_flaws(members.len()),
                 };
-                flaws += lists.iter().map(Vec::len).sum::<usize>();
-                flaw_lists.extend(lists);
+                flaws += layer_flaws.total();
+                flaw_tables.push(layer_flaws);
                 for (k, x, rho) in members {
                     let settled = body.settled.as_ref();
                     particles.push(ParticleInit {
@@ -590,7 +591,8 @@ impl Builder<'_> {
                 centre: body.single_radius.is_none().then(|| positions[i].into()),
             });
         }
-        particles.flaws = FlawTable::from_lists(&flaw_lists);
+        particles.flaws = FlawTable::concat(&flaw_tables);
+        drop(flaw_tables);
         let centre = target.map(|t| positions[t]).unwrap_or_else(Vector3::zeros);
         let cut_plane_normal = contact_point
             .map(|c| Vector3::z().cross(&(c - centre)))

@@ -57,23 +57,87 @@ impl FlawTable {
 }
 
 /// Seeds the flaws of one body of `n` particles of volume `volume` (m³) with Weibull
-/// parameters `k` (m⁻³) and `m`. Returns each particle's ascending thresholds.
+/// parameters `k` (m⁻³) and `m`. Returns each particle's ascending thresholds (the rows of
+/// [`FlawTable::seeded`], which draws them).
 pub fn seed_flaws(n: usize, volume: f64, k: f64, m: f64, rng: &mut impl Rng) -> Vec<Vec<f64>> {
-    let mut lists = vec![Vec::new(); n];
-    if n == 0 {
-        return lists;
-    }
-    let threshold = |j: usize| (j as f64 / (k * volume)).powf(1.0 / m);
-    let n_f = ((n as f64) * (n as f64).ln()).floor() as usize;
-    for j in 1..=n_f {
-        lists[rng.gen_range(0..n)].push(threshold(j));
-    }
-    let mut j = n_f;
-    for list in lists.iter_mut() {
-        if list.is_empty() {
-            j += 1;
-            list.push(threshold(j));
+    let table = FlawTable::seeded(n, volume, k, m, rng);
+    (0..n as u32).map(|i| table.of(i).to_vec()).collect()
+}
+
+impl FlawTable {
+    /// The flaws of one body of `n` particles (ids 0..n) of volume `volume` (m³) with Weibull
+    /// parameters `k` (m⁻³) and `m`, as the module says. The draws are recorded as owners
+    /// (4 bytes a flaw) and the rows laid out once at their exact size: a list per particle,
+    /// grown flaw by flaw, held ~4x the table's bytes while a body was built.
+    pub fn seeded(n: usize, volume: f64, k: f64, m: f64, rng: &mut impl Rng) -> Self {
+        if n == 0 {
+            return Self::without_flaws(0);
         }
+        let threshold = |j: usize| (j as f64 / (k * volume)).powf(1.0 / m);
+        let n_f = ((n as f64) * (n as f64).ln()).floor() as usize;
+        let owners: Vec<u32> = (0..n_f).map(|_| rng.gen_range(0..n) as u32).collect();
+        let mut counts = vec![0u32; n];
+        for &o in &owners {
+            counts[o as usize] += 1;
+        }
+        // Every particle still without a flaw gets one more, continuing j.
+        let mut offsets = Vec::with_capacity(n + 1);
+        offsets.push(0u32);
+        for c in &counts {
+            offsets.push(offsets.last().expect("starts with 0") + (*c).max(1));
+        }
+        let mut thresholds = vec![0.0; *offsets.last().expect("n + 1 offsets") as usize];
+        let mut next: Vec<u32> = offsets[..n].to_vec();
+        for (j, &o) in (1..=n_f).zip(&owners) {
+            thresholds[next[o as usize] as usize] = threshold(j);
+            next[o as usize] += 1;
+        }
+        let mut j = n_f;
+        for (i, c) in counts.iter().enumerate() {
+            if *c == 0 {
+                j += 1;
+                thresholds[offsets[i] as usize] = threshold(j);
+            }
+        }
+        Self { offsets, thresholds }
     }
-    lists
+
+    /// The tables' particles one after the other (ids continue from one to the next), at
+    /// exact size.
+    pub fn concat(tables: &[FlawTable]) -> Self {
+        let mut offsets = Vec::with_capacity(1 + tables.iter().map(FlawTable::len).sum::<usize>());
+        let mut thresholds = Vec::with_capacity(tables.iter().map(FlawTable::total).sum());
+        offsets.push(0);
+        for t in tables {
+            let base = thresholds.len() as u32;
+            offsets.extend(t.offsets.iter().skip(1).map(|o| base + o));
+            thresholds.extend_from_slice(&t.thresholds);
+        }
+        Self { offsets, thresholds }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    #[test]
+    fn seeded_rows_and_concatenation_keep_every_particles_flaws() {
+        let lists = [vec![vec![1e-4, 2e-4], vec![], vec![3e-4]], vec![vec![5e-4], vec![6e-4, 7e-4, 8e-4]]];
+        let tables: Vec<FlawTable> = lists.iter().map(|l| FlawTable::from_lists(l)).collect();
+        let joined = FlawTable::concat(&tables);
+        let all: Vec<&Vec<f64>> = lists.iter().flatten().collect();
+        assert_eq!(joined.len(), all.len());
+        assert_eq!(joined.total(), 7);
+        for (id, l) in all.iter().enumerate() {
+            assert_eq!(joined.of(id as u32), l.as_slice(), "particle {id}");
+        }
+        // The table seeded in place is the one built from its own rows.
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
+        let seeded = FlawTable::seeded(300, 2.0, 1e30, 9.0, &mut rng);
+        let rows: Vec<Vec<f64>> = (0..300).map(|i| seeded.of(i).to_vec()).collect();
+        assert_eq!(FlawTable::from_lists(&rows), seeded);
+        assert!(rows.iter().all(|r| !r.is_empty()), "every particle has a flaw");
+    }
 }
