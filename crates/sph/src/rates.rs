@@ -250,7 +250,7 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
                 // No flaw is active at the current strain below σ_max = ε₁ (1 − D) E, ε₁ the
                 // weakest flaw's threshold; the closed-form eigenvalue is only needed above
                 // its cheap upper bound.
-                let weakest = thresholds.first().map(|&t| t * (1.0 - damage) * fc.young_modulus);
+                let weakest = thresholds.first().map(|&t| f64::from(t) * (1.0 - damage) * fc.young_modulus);
                 let now = if weakest.is_some_and(|needed| principal_value_bound(&sigma) > needed) {
                     flaws_at_strain(thresholds, largest_principal_value(&sigma), damage, fc.young_modulus)
                 } else {

@@ -12,8 +12,9 @@ use sph::fracture::{largest_principal_value, seed_flaws, young_modulus, FlawTabl
 use sph::{Domain, Fracture, Material, Particles, RunConfig, Simulation};
 
 /// ε_j = (j/(k V))^(1/m).
+/// ε_j as the flaw table keeps it, in single precision (`sph::fracture::flaws`).
 fn threshold(j: usize, k: f64, m: f64, volume: f64) -> f64 {
-    (j as f64 / (k * volume)).powf(1.0 / m)
+    f64::from((j as f64 / (k * volume)).powf(1.0 / m) as f32)
 }
 
 #[test]

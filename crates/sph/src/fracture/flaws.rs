@@ -4,6 +4,13 @@
 //! get thresholds ε_j = (j/(k V))^(1/m), j = 1..n_f, each given to a particle drawn at random;
 //! then every particle still without a flaw gets one more, continuing j. Thresholds grow with
 //! j, so each particle's list is ascending by construction.
+//!
+//! The table keeps the thresholds in single precision: their relative rounding, at most
+//! 6e-8, is far below what the Weibull constants are known to (k to an order of magnitude, m
+//! to a few per cent; Nakamura et al. 2007, Lange et al. 1984), and the flaws, ~ln N per
+//! particle, were after the particles the largest array a fracturing run holds (84 of
+//! ~1,250 bytes a particle at 39,000 particles). Rounding keeps each row ascending: j < j'
+//! gives ε_j ≤ ε_j' in f32 too (rounding is monotone).
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
@@ -13,7 +20,7 @@ use serde::{Deserialize, Serialize};
 pub struct FlawTable {
     /// Particle id i's thresholds are `thresholds[offsets[i]..offsets[i + 1]]`.
     offsets: Vec<u32>,
-    thresholds: Vec<f64>,
+    thresholds: Vec<f32>,
 }
 
 impl FlawTable {
@@ -22,13 +29,14 @@ impl FlawTable {
         Self { offsets: vec![0; n + 1], thresholds: Vec::new() }
     }
 
-    /// Builds the table from per-particle ascending lists, indexed by id.
+    /// Builds the table from per-particle ascending lists, indexed by id (each threshold
+    /// rounded to single precision).
     pub fn from_lists(lists: &[Vec<f64>]) -> Self {
         let mut offsets = Vec::with_capacity(lists.len() + 1);
         let mut thresholds = Vec::with_capacity(lists.iter().map(Vec::len).sum());
         offsets.push(0);
         for l in lists {
-            thresholds.extend_from_slice(l);
+            thresholds.extend(l.iter().map(|&t| t as f32));
             offsets.push(thresholds.len() as u32);
         }
         Self { offsets, thresholds }
@@ -36,7 +44,7 @@ impl FlawTable {
 
     /// The activation strains of particle `id`, ascending.
     #[inline]
-    pub fn of(&self, id: u32) -> &[f64] {
+    pub fn of(&self, id: u32) -> &[f32] {
         let i = id as usize;
         &self.thresholds[self.offsets[i] as usize..self.offsets[i + 1] as usize]
     }
@@ -61,7 +69,7 @@ impl FlawTable {
 /// [`FlawTable::seeded`], which draws them).
 pub fn seed_flaws(n: usize, volume: f64, k: f64, m: f64, rng: &mut impl Rng) -> Vec<Vec<f64>> {
     let table = FlawTable::seeded(n, volume, k, m, rng);
-    (0..n as u32).map(|i| table.of(i).to_vec()).collect()
+    (0..n as u32).map(|i| table.of(i).iter().map(|&t| f64::from(t)).collect()).collect()
 }
 
 impl FlawTable {
@@ -73,7 +81,7 @@ impl FlawTable {
         if n == 0 {
             return Self::without_flaws(0);
         }
-        let threshold = |j: usize| (j as f64 / (k * volume)).powf(1.0 / m);
+        let threshold = |j: usize| (j as f64 / (k * volume)).powf(1.0 / m) as f32;
         let n_f = ((n as f64) * (n as f64).ln()).floor() as usize;
         let owners: Vec<u32> = (0..n_f).map(|_| rng.gen_range(0..n) as u32).collect();
         let mut counts = vec![0u32; n];
@@ -86,7 +94,7 @@ impl FlawTable {
         for c in &counts {
             offsets.push(offsets.last().expect("starts with 0") + (*c).max(1));
         }
-        let mut thresholds = vec![0.0; *offsets.last().expect("n + 1 offsets") as usize];
+        let mut thresholds = vec![0.0f32; *offsets.last().expect("n + 1 offsets") as usize];
         let mut next: Vec<u32> = offsets[..n].to_vec();
         for (j, &o) in (1..=n_f).zip(&owners) {
             thresholds[next[o as usize] as usize] = threshold(j);
@@ -131,12 +139,15 @@ mod tests {
         assert_eq!(joined.len(), all.len());
         assert_eq!(joined.total(), 7);
         for (id, l) in all.iter().enumerate() {
-            assert_eq!(joined.of(id as u32), l.as_slice(), "particle {id}");
+            let row: Vec<f64> = joined.of(id as u32).iter().map(|&t| f64::from(t)).collect();
+            let single: Vec<f64> = l.iter().map(|&t| f64::from(t as f32)).collect();
+            assert_eq!(row, single, "particle {id}");
         }
         // The table seeded in place is the one built from its own rows.
         let mut rng = rand_pcg::Pcg64::seed_from_u64(5);
         let seeded = FlawTable::seeded(300, 2.0, 1e30, 9.0, &mut rng);
-        let rows: Vec<Vec<f64>> = (0..300).map(|i| seeded.of(i).to_vec()).collect();
+        let rows: Vec<Vec<f64>> =
+            (0..300).map(|i| seeded.of(i).iter().map(|&t| f64::from(t)).collect()).collect();
         assert_eq!(FlawTable::from_lists(&rows), seeded);
         assert!(rows.iter().all(|r| !r.is_empty()), "every particle has a flaw");
     }

@@ -37,12 +37,12 @@ pub fn young_modulus(bulk_modulus: f64, shear_modulus: f64) -> f64 {
 /// ascending. σ_max ≤ 0 (compression) activates none; at D = 1 the strain of the intact
 /// fraction is undefined and there is nothing left to grow, so none either.
 #[inline]
-pub fn flaws_at_strain(thresholds: &[f64], sigma_max: f64, damage: f64, young: f64) -> u32 {
+pub fn flaws_at_strain(thresholds: &[f32], sigma_max: f64, damage: f64, young: f64) -> u32 {
     if sigma_max <= 0.0 || damage >= 1.0 {
         return 0;
     }
     let strain = sigma_max / ((1.0 - damage) * young);
-    thresholds.partition_point(|&t| t < strain) as u32
+    thresholds.partition_point(|&t| f64::from(t) < strain) as u32
 }
 
 /// The cap on D^(1/3): D ≤ n_act/n_flaws (and ≤ 1).
@@ -83,7 +83,7 @@ mod tests {
 
     #[test]
     fn the_count_at_strain_follows_the_current_strain() {
-        let t = [1e-4, 2e-4, 3e-4];
+        let t = [1e-4f32, 2e-4, 3e-4];
         let e = 1e10;
         assert_eq!(flaws_at_strain(&t, 0.5e-4 * e, 0.0, e), 0);
         assert_eq!(flaws_at_strain(&t, 2.5e-4 * e, 0.0, e), 2);
