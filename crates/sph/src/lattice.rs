@@ -59,6 +59,7 @@ impl Uniform {
 
 /// Appends one particle per point, with mass ρ Δx³ and h = (h/Δx) Δx.
 pub fn push_uniform(p: &mut Particles, points: &[Vector3<f64>], u: &Uniform) {
+    p.reserve_exact(points.len());
     for x in points {
         p.push(ParticleInit {
             pos: *x,

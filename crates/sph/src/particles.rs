@@ -156,17 +156,12 @@ macro_rules! particle_fields {
             }
 
             /// Room for `additional` more particles in every required field, so that a set
-            /// whose size is known grows to it without the spare capacity of doubling.
+            /// whose size is known grows to it without the spare capacity of doubling (up to
+            /// 1.7x each field's bytes: capacity it never touches costs nothing, but freed
+            /// when the set is copied or shrunk it leaves holes the run's larger arrays
+            /// cannot reuse).
             pub fn reserve_exact(&mut self, additional: usize) {
                 $( self.$rname.reserve_exact(additional); )*
-            }
-
-            /// Gives every field the exact capacity of its length. A set built by pushing
-            /// holds up to twice its particles' bytes in spare capacity (the vectors grow
-            /// by doubling); a [`crate::Simulation`] keeps its particles for the whole run.
-            pub fn shrink_to_fit(&mut self) {
-                $( self.$rname.shrink_to_fit(); )*
-                $( self.$oname.shrink_to_fit(); )*
             }
 
             /// Every per-particle field, in declaration order.

@@ -147,7 +147,6 @@ impl Simulation {
             None => particles.av_alpha.clear(),
         }
         validate(&particles, &materials, &config, &domain)?;
-        particles.shrink_to_fit();
         // Symmetric to the bit (rounding may have left the input's triangles a few ulp
         // apart), as every step keeps it: the half-step stress holds six components.
         for s in particles.stress.iter_mut() {
