@@ -116,9 +116,13 @@ pub fn write_snapshot(
             FieldValues::Vector(v) => {
                 data_array(&mut xml, name, "Float64", 3, &f64s(v.iter().flat_map(|x| x.iter().copied())))
             }
-            FieldValues::Tensor(v) => {
-                data_array(&mut xml, name, "Float64", 9, &f64s(v.iter().flat_map(|x| x.iter().copied())))
-            }
+            FieldValues::Tensor(v) => data_array(
+                &mut xml,
+                name,
+                "Float64",
+                9,
+                &f64s(v.iter().flat_map(|x| x.to_matrix().iter().copied().collect::<Vec<_>>())),
+            ),
             FieldValues::Count(v) => {
                 data_array(&mut xml, name, "Int64", 1, &i64s(v.iter().map(|&x| x as i64)))
             }

@@ -31,7 +31,8 @@
 //! lets the body find its discrete equilibrium: a damped relaxation (docs/physics.md,
 //! "Self-gravity"), with damage off, started from the profile so that only the surface has to move.
 
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
+use sph::symmetric::Symmetric;
 use sph::{Eos, Fracture, Material, Particles, RunConfig, Simulation, SphError};
 use thiserror::Error;
 
@@ -211,7 +212,7 @@ pub struct Relaxed {
     pub density: Vec<f64>,
     pub energy: Vec<f64>,
     pub h: Vec<f64>,
-    pub stress: Vec<Matrix3<f64>>,
+    pub stress: Vec<Symmetric>,
     /// Steps taken.
     pub steps: u64,
     /// The largest particle speed at the end, before velocities are zeroed (m/s).

@@ -102,7 +102,7 @@ use crate::equilibrium::{
 };
 use crate::materials::{load_with_sets, MaterialLoadError, Sets};
 use crate::statistics::{leinhardt_stewart, Ba99Material, Collision};
-use nalgebra::{Matrix3, Vector3};
+use nalgebra::Vector3;
 use rand::SeedableRng;
 use rand_pcg::Pcg64;
 use serde::{Deserialize, Serialize};
@@ -388,7 +388,7 @@ impl Scenario {
 struct Settled {
     energy: Vec<f64>,
     h: Vec<f64>,
-    stress: Vec<Matrix3<f64>>,
+    stress: Vec<sph::symmetric::Symmetric>,
 }
 
 struct RunMaterial {

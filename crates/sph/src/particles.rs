@@ -10,7 +10,8 @@
 //! struct's serde form. A new field is one line there.
 
 use crate::fracture::FlawTable;
-use nalgebra::{Matrix3, Vector3};
+use crate::symmetric::Symmetric;
+use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
 /// Reorders one per-particle vector by `order` (new index i takes old index order[i]) in
@@ -50,7 +51,8 @@ pub(crate) fn permute_field<T: Copy>(v: &mut [T], order: &[usize], done: &mut Ve
 pub enum FieldValues<'a> {
     Scalar(&'a [f64]),
     Vector(&'a [Vector3<f64>]),
-    Tensor(&'a [Matrix3<f64>]),
+    /// Symmetric tensors, six components each.
+    Tensor(&'a [Symmetric]),
     Count(&'a [u32]),
     Index(&'a [u16]),
 }
@@ -99,7 +101,7 @@ impl AsFieldValues for Vector3<f64> {
     }
 }
 
-impl AsFieldValues for Matrix3<f64> {
+impl AsFieldValues for Symmetric {
     fn field_values(v: &[Self]) -> FieldValues<'_> {
         FieldValues::Tensor(v)
     }
@@ -190,8 +192,9 @@ particle_fields! {
         energy: f64 = p.energy;
         /// Smoothing length h (m), half the kernel support.
         h: f64 = p.h;
-        /// Deviatoric stress S (Pa), symmetric and traceless.
-        stress: Matrix3<f64> = Matrix3::zeros();
+        /// Deviatoric stress S (Pa), symmetric and traceless: six components (48 bytes
+        /// instead of a matrix's 72), so that it is symmetric by construction.
+        stress: Symmetric = Symmetric::default();
         /// D^(1/3), the cube root of the scalar damage D ∈ [0, 1] (integrated in this form, as
         /// Benz & Asphaug 1995 do, so that growth is linear in time).
         damage_cbrt: f64 = 0.0;

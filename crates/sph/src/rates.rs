@@ -240,7 +240,8 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
             let mut damage = dcbrt * dcbrt * dcbrt;
             let shear_modulus = rheology.shear_modulus(p.energy[a]);
             let damaged_stress = |damage: f64| {
-                p.stress[a] * (1.0 - damage) - Matrix3::identity() * damaged_pressure(pressure[a], damage)
+                p.stress[a].to_matrix() * (1.0 - damage)
+                    - Matrix3::identity() * damaged_pressure(pressure[a], damage)
             };
             let mut sigma = damaged_stress(damage);
             let mut active = p.active_flaws[a];
@@ -573,7 +574,7 @@ impl PairPass<'_> {
         let mu = one.local[a].shear_modulus;
         let ddamage_cbrt = if enough { one.local[a].damage_rate } else { 0.0 };
         let dstress = if mu > 0.0 {
-            Symmetric::from_upper(&stress_rate(&grad_v, &p.stress[a], mu))
+            Symmetric::from_upper(&stress_rate(&grad_v, &p.stress[a].to_matrix(), mu))
         } else {
             Symmetric::default()
         };
@@ -736,8 +737,8 @@ mod tests {
         let mut sim = Simulation::new(p, vec![basalt], config, Domain::open()).unwrap();
         for s in &mut sim.particles_mut().stress {
             let m = Matrix3::from_fn(|_, _| rng.gen_range(-1e7..1e7));
-            *s = (m + m.transpose()) * 0.5;
-            *s -= Matrix3::identity() * (s.trace() / 3.0);
+            let m = (m + m.transpose()) * 0.5;
+            *s = Symmetric::from_upper(&(m - Matrix3::identity() * (m.trace() / 3.0)));
         }
         sim
     }

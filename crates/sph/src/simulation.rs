@@ -147,11 +147,6 @@ impl Simulation {
             None => particles.av_alpha.clear(),
         }
         validate(&particles, &materials, &config, &domain)?;
-        // Symmetric to the bit (rounding may have left the input's triangles a few ulp
-        // apart), as every step keeps it: the half-step stress holds six components.
-        for s in particles.stress.iter_mut() {
-            *s = (*s + s.transpose()) * 0.5;
-        }
         let mut sim = Self {
             particles,
             ranges: Vec::new(),
@@ -522,7 +517,7 @@ impl Simulation {
                 .zip(p.damage_cbrt[r].par_iter())
                 .for_each(|(((s, &energy), &density), &d)| {
                     let state = YieldState { eos, density, energy, damage: d * d * d };
-                    *s = rheology.plastic_return(s, &state, mode);
+                    *s = Symmetric::from_upper(&rheology.plastic_return(&s.to_matrix(), &state, mode));
                 });
         }
         // Continuity in docs/physics.md's form changes ρ_a at the rate of its neighbours' mass, so
@@ -627,9 +622,7 @@ impl StepStart {
         self.vel.clear();
         self.vel.par_extend(p.vel.par_iter().zip(r.par_iter()).map(|(&v, r)| v + r.dvel * f));
         self.stress.clear();
-        self.stress.par_extend(
-            p.stress.par_iter().zip(r.par_iter()).map(|(s, r)| Symmetric::from_upper(s) + r.dstress * f),
-        );
+        self.stress.par_extend(p.stress.par_iter().zip(r.par_iter()).map(|(&s, r)| s + r.dstress * f));
     }
 }
 
@@ -675,7 +668,7 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
             *v += r.dvel * dt;
             *rho += r.ddensity * dt;
             *u += r.denergy * dt;
-            *s += r.dstress.to_matrix() * dt;
+            *s = *s + r.dstress * dt;
             *d += r.ddamage_cbrt * dt;
             *act = r.active_flaws;
         });
@@ -716,7 +709,7 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
             *v = v1;
             *rho = half.density[a] + y.ddensity * f;
             *u = half.energy[a] + y.denergy * f;
-            *s = (half.stress[a] + y.dstress * f).to_matrix();
+            *s = half.stress[a] + y.dstress * f;
             *d = half.damage_cbrt[a] + y.ddamage_cbrt * f;
             *act = y.active_flaws.max(*act);
             y.denergy += e.dot(&(y.dvel - a_gravity));

@@ -1,10 +1,11 @@
 //! Symmetric 3×3 tensors kept as their six independent components, for the per-particle
-//! arrays that hold one (the stress rate, the half-step stress): 48 bytes instead of 72.
+//! arrays that hold one (the deviatoric stress, its rate, the half-step stress): 48 bytes
+//! instead of 72.
 //!
 //! The deviatoric stress and its Hooke–Jaumann rate are symmetric (docs/physics.md,
 //! "Equations"); the rate is computed so that its lower triangle is its upper one to the bit
-//! (`rheology::hooke_jaumann`), and the stress a run starts from is checked symmetric and made
-//! so exactly (`Simulation::new`), so keeping six components loses nothing.
+//! (`rheology::hooke_jaumann`), and the yield return scales the whole tensor, so keeping six
+//! components loses nothing, and a stress that is not symmetric cannot be given.
 
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};

@@ -128,7 +128,7 @@ pub(crate) fn choose(
                     // and sets no limit, however fast its (inert) S changes.
                     let intact = 1.0 - p.damage_cbrt[a].powi(3);
                     if let Some(f) = s_floor.filter(|_| intact > 0.0) {
-                        let s = intact * equivalent_stress(&p.stress[a]);
+                        let s = intact * equivalent_stress(&p.stress[a].to_matrix());
                         let ds = intact * equivalent_stress(&r.dstress.to_matrix());
                         consider(rate(s, ds, f), StepLimit::Stress);
                     }

@@ -17,7 +17,7 @@ pub(crate) fn check_finite(p: &Particles, time: f64) -> Result<(), SphError> {
             && p.density[a].is_finite()
             && p.energy[a].is_finite()
             && p.h[a].is_finite()
-            && p.stress[a].iter().all(|x| x.is_finite())
+            && p.stress[a].0.iter().all(|x| x.is_finite())
             && p.damage_cbrt[a].is_finite()
             && p.av_alpha.get(a).is_none_or(|x| x.is_finite()))
     });
@@ -29,7 +29,7 @@ pub(crate) fn check_finite(p: &Particles, time: f64) -> Result<(), SphError> {
         ("density", first_bad(&[p.density[a]])),
         ("energy", first_bad(&[p.energy[a]])),
         ("smoothing length", first_bad(&[p.h[a]])),
-        ("stress", first_bad(p.stress[a].as_slice())),
+        ("stress", first_bad(&p.stress[a].0)),
         ("damage", first_bad(&[p.damage_cbrt[a]])),
         ("viscosity alpha", p.av_alpha.get(a).copied().filter(|x| !x.is_finite())),
     ];
@@ -56,17 +56,6 @@ pub(crate) fn validate(
         return Err(SphError::InvalidSetup(format!(
             "particle id {bad} has no row in the flaw table ({} rows)",
             p.flaws.len()
-        )));
-    }
-    // A stress computed as symmetric differs from its transpose by rounding only (~1e-16 of
-    // its size); anything beyond 1e-12 is an input that is not a stress.
-    if let Some(a) = (0..n).find(|&a| {
-        let s = &p.stress[a];
-        (s - s.transpose()).abs().max() > 1e-12 * s.abs().max()
-    }) {
-        return Err(SphError::InvalidSetup(format!(
-            "particle {}: the deviatoric stress must be symmetric, got {}",
-            p.id[a], p.stress[a]
         )));
     }
     if let Some(a) = (0..n).find(|&a| !(0.0..=1.0).contains(&p.damage_cbrt[a])) {

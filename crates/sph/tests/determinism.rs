@@ -28,7 +28,7 @@ fn collide_with(threads: usize, neighbour_skin: f64, reorder_interval: u64) -> (
 fn bits(p: &Particles) -> Vec<u64> {
     let mut out = Vec::new();
     for i in 0..p.len() {
-        out.extend(p.pos[i].iter().chain(p.vel[i].iter()).chain(p.stress[i].iter()).map(|x| x.to_bits()));
+        out.extend(p.pos[i].iter().chain(p.vel[i].iter()).chain(p.stress[i].0.iter()).map(|x| x.to_bits()));
         out.extend([p.density[i], p.energy[i], p.h[i], p.mass[i]].map(f64::to_bits));
         out.extend([p.id[i] as u64, p.material[i] as u64, p.body[i] as u64]);
     }

@@ -139,7 +139,7 @@ fn measure_speed(material: Material, c: f64) -> (f64, f64) {
         let eps = STRAIN * (-0.5 * (xi / SIGMA).powi(2)).exp();
         p.density[a] = rho0 * (1.0 + eps);
         p.vel[a] = Vector3::new(c * eps, 0.0, 0.0);
-        p.stress[a] = uniaxial * (mu * eps);
+        p.stress[a] = sph::symmetric::Symmetric::from_upper(&(uniaxial * (mu * eps)));
     }
     let periodic = |lo: f64, hi: f64| Some(Periodic { lo, hi });
     let domain = Domain { periodic: [periodic(lo.x, hi.x), periodic(lo.y, hi.y), periodic(lo.z, hi.z)] };

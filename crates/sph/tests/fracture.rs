@@ -83,7 +83,7 @@ fn impose_uniaxial_tension(sim: &mut Simulation, s: f64) {
     let p = sim.particles_mut();
     for a in 0..p.len() {
         p.density[a] = density;
-        p.stress[a] = Matrix3::from_diagonal(&Vector3::new(2.0 * s / 3.0, -s / 3.0, -s / 3.0));
+        p.stress[a] = sph::symmetric::Symmetric([2.0 * s / 3.0, -s / 3.0, -s / 3.0, 0.0, 0.0, 0.0]);
     }
 }
 
@@ -155,7 +155,7 @@ fn growth_stops_on_unloading_and_the_cap_follows_the_maximum() {
     for a in 0..p.len() {
         p.density[a] = rho0;
         p.energy[a] = 0.0;
-        p.stress[a] = Matrix3::zeros();
+        p.stress[a] = sph::symmetric::Symmetric::default();
         p.vel[a] = Vector3::zeros();
     }
     assert_eq!(sim.rates().unwrap().particle[c].ddamage_cbrt, 0.0, "unloaded, nothing grows");
@@ -271,7 +271,8 @@ fn thin_bar_pulled_at_its_ends() {
         if let Some(&a) = activated.first() {
             assert_eq!(activated.len(), 1, "only the weak flaw activates first");
             let pressure = m.eos.pressure_sound_speed_from_density_energy(p.density[a], p.energy[a]).pressure;
-            let strain = largest_principal_value(&(p.stress[a] - Matrix3::identity() * pressure)) / e;
+            let strain =
+                largest_principal_value(&(p.stress[a].to_matrix() - Matrix3::identity() * pressure)) / e;
             assert!((1e-4..1e-3).contains(&strain), "activated at strain {strain}");
             first = Some(p.id[a]);
         }
@@ -328,7 +329,7 @@ fn the_damage_cap_bounds_the_larger_of_the_last_steps_two_rates() {
     for a in 0..cp.particles.len() {
         cp.particles.density[a] = rho0;
         cp.particles.energy[a] = 0.0;
-        cp.particles.stress[a] = Matrix3::zeros();
+        cp.particles.stress[a] = sph::symmetric::Symmetric::default();
         cp.particles.vel[a] = Vector3::zeros();
     }
     let mut sim = Simulation::from_checkpoint(cp).unwrap();

@@ -100,7 +100,7 @@ fn layer_stress(p: &Particles, media: &Media, centre: f64) -> f64 {
     for a in (0..p.len()).filter(|&a| (p.pos[a].x / DX - centre).abs() < 0.5) {
         let m = if p.material[a] == 0 { &media.basalt } else { &media.ice };
         let pressure = m.eos.pressure_sound_speed_from_density_energy(p.density[a], p.energy[a]).pressure;
-        sum += p.stress[a][(0, 0)] - pressure;
+        sum += p.stress[a].0[0] - pressure;
         n += 1;
     }
     assert_eq!(n, CROSS * CROSS, "a station is one lattice layer");
@@ -124,7 +124,7 @@ fn run(form: ContinuityForm) -> Amplitudes {
         let eps = STRAIN * (-0.5 * ((p.pos[a].x / DX - START) / WIDTH).powi(2)).exp();
         p.density[a] = rho1 * (1.0 + eps);
         p.vel[a] = Vector3::new(c1 * eps, 0.0, 0.0);
-        p.stress[a] = uniaxial * (mu1 * eps);
+        p.stress[a] = sph::symmetric::Symmetric::from_upper(&(uniaxial * (mu1 * eps)));
     }
     let periodic = |lo: f64, hi: f64| Some(Periodic { lo, hi });
     let domain = Domain { periodic: [None, periodic(lo.y, hi.y), periodic(lo.z, hi.z)] };

@@ -75,7 +75,7 @@ fn jaumann_rate_rotates_stress_with_the_material() {
     {
         let p = sim.particles_mut();
         set_kinematics(p, &x0, 0.0);
-        p.stress.iter_mut().for_each(|st| *st = s0);
+        p.stress.iter_mut().for_each(|st| *st = sph::symmetric::Symmetric::from_upper(&s0));
     }
     for n in 0..steps {
         let s_n = sim.particles().stress.clone();
@@ -84,20 +84,20 @@ fn jaumann_rate_rotates_stress_with_the_material() {
             let p = sim.particles_mut();
             set_kinematics(p, &x0, omega * dt * (n + 1) as f64);
             for ((st, s_start), r) in p.stress.iter_mut().zip(&s_n).zip(&r0.particle) {
-                *st = s_start + r.dstress.to_matrix() * dt;
+                *st = *s_start + r.dstress * dt;
             }
         }
         let r1 = sim.rates().unwrap();
         let p = sim.particles_mut();
         for (((st, s_start), a), b) in p.stress.iter_mut().zip(&s_n).zip(&r0.particle).zip(&r1.particle) {
-            *st = s_start + (a.dstress + b.dstress).to_matrix() * (0.5 * dt);
+            *st = *s_start + (a.dstress + b.dstress) * (0.5 * dt);
         }
     }
     let q = Rotation3::from_axis_angle(&Vector3::z_axis(), angle);
     let expected = q.matrix() * s0 * q.matrix().transpose();
     assert!((expected[(0, 1)] - s).abs() < 1e-9 * s, "Q S₀ Qᵀ has S_xy = +s");
     for (i, st) in sim.particles().stress.iter().enumerate() {
-        let err = (st - expected).abs().max() / s;
-        assert!(err < 1e-6, "particle {i}: relative error {err}, S = {st}");
+        let err = (st.to_matrix() - expected).abs().max() / s;
+        assert!(err < 1e-6, "particle {i}: relative error {err}, S = {:?}", st);
     }
 }

@@ -28,7 +28,7 @@ fn total_force(config: RunConfig, n_side: usize, seed: u64) -> (Vector3<f64>, f6
         p.density[i] *= rng.gen_range(0.97..1.03);
         p.h[i] *= rng.gen_range(0.9..1.1);
         p.mass[i] *= rng.gen_range(0.8..1.2);
-        p.stress[i] = random_symmetric_traceless(&mut rng, 1e8);
+        p.stress[i] = sph::symmetric::Symmetric::from_upper(&random_symmetric_traceless(&mut rng, 1e8));
     }
     let sim = Simulation::new(p, vec![basalt], config, Domain::open()).unwrap();
     let rates = sim.rates().unwrap();

@@ -14,7 +14,7 @@ fn bits(values: &FieldValues, i: usize) -> Vec<u64> {
     match values {
         FieldValues::Scalar(v) => vec![v[i].to_bits()],
         FieldValues::Vector(v) => v[i].iter().map(|x| x.to_bits()).collect(),
-        FieldValues::Tensor(v) => v[i].iter().map(|x| x.to_bits()).collect(),
+        FieldValues::Tensor(v) => v[i].0.iter().map(|x| x.to_bits()).collect(),
         FieldValues::Count(v) => vec![v[i] as u64],
         FieldValues::Index(v) => vec![v[i] as u64],
     }

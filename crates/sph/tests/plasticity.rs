@@ -33,7 +33,7 @@ fn stress_stays_on_or_inside_the_yield_surface() {
         let p = sim.particles();
         for (i, s) in p.stress.iter().enumerate() {
             let y_i = sim.materials()[0].rheology.yield_stress(p.energy[i]).unwrap();
-            let eq = equivalent_stress(s);
+            let eq = equivalent_stress(&s.to_matrix());
             assert!(eq <= y_i * (1.0 + 1e-12), "particle {i}: {eq} > Y = {y_i}");
             reached |= eq >= y_i * (1.0 - 1e-9);
         }
@@ -71,30 +71,7 @@ fn molten_material_has_no_shear_stress() {
     };
     let mut sim = sheared_block(1.01 * u_melt);
     sim.step(f64::INFINITY).unwrap();
-    assert!(sim.particles().stress.iter().all(|s| s.abs().max() == 0.0));
-}
-
-/// The stress a run starts from must be a stress: symmetric. One that is not (by more than
-/// rounding) is refused naming the particle and the field, and one that is symmetric up to
-/// rounding is accepted and kept exactly symmetric from the start, as every step keeps it.
-#[test]
-fn a_stress_that_is_not_symmetric_is_refused() {
-    let basalt = common::basalt();
-    let mut p = Particles::default();
-    common::sphere(&mut p, Vector3::zeros(), 0.5, 0.1, &basalt, 0);
-    let mut skewed = p.clone();
-    skewed.stress[3] = Matrix3::new(0.0, 1e6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
-    let Err(err) = Simulation::new(skewed, vec![basalt.clone()], RunConfig::default(), Domain::open()) else {
-        panic!("a skewed stress was accepted");
-    };
-    let text = err.to_string();
-    assert!(text.contains("particle 3") && text.contains("symmetric"), "{text}");
-    let s = 1e8;
-    p.stress[3] = Matrix3::new(s, s / 3.0, 0.0, s / 3.0 * (1.0 + 4.0 * f64::EPSILON), -s, 0.0, 0.0, 0.0, 0.0);
-    let sim = Simulation::new(p, vec![basalt], RunConfig::default(), Domain::open()).unwrap();
-    let id3 = sim.particles().id.iter().position(|&id| id == 3).unwrap();
-    let kept = sim.particles().stress[id3];
-    assert_eq!(kept, kept.transpose());
+    assert!(sim.particles().stress.iter().all(|s| s.0.iter().all(|&x| x == 0.0)));
 }
 
 /// The library's basalt with its Collins et al. (2004) rheology set (`materials/basalt.toml`,

@@ -121,7 +121,7 @@ fn spin_one_turn(velocity_gradient_correction: bool) -> Turn {
     turn.steps = sim.steps();
     let p = sim.particles();
     let (s_max, at) = (0..p.len())
-        .map(|a| (von_mises::equivalent_stress(&p.stress[a]), a))
+        .map(|a| (von_mises::equivalent_stress(&p.stress[a].to_matrix()), a))
         .fold((0.0, 0), |b, x| if x.0 > b.0 { x } else { b });
     eprintln!(
         "correction {}: largest von Mises stress at the end {:.3e} Pa, at r = {:.2} R \
