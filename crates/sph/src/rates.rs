@@ -66,8 +66,6 @@ pub struct ParticleRate {
     /// d(D^(1/3))/dt at the flaws active at this strain (zero for particles with too few neighbours or
     /// without an active flaw); the integrator holds D at its cap.
     pub ddamage_cbrt: f64,
-    /// dα/dt of the viscosity switch (zero when it is off).
-    pub dav_alpha: f64,
     /// Activated flaws at this state (never fewer than the stored count).
     pub active_flaws: u32,
     /// Number of neighbours.
@@ -98,6 +96,10 @@ pub struct Rates {
     /// dh/dt = −h ρ̇/(3ρ) of each particle; empty unless variable h is on (h is then fixed,
     /// and a step leaves it alone).
     pub dh: Vec<f64>,
+    /// dα/dt of each particle's viscosity α; empty unless the viscosity switch is on (α is
+    /// then the run's fixed value).
+    #[serde(default)]
+    pub dav_alpha: Vec<f64>,
     /// The part of dv/dt that self-gravity gives; empty when it is off, and in the rates a
     /// step keeps for the next (the correction, its only reader, has used it).
     pub gravity_acceleration: Vec<Vector3<f64>>,
@@ -122,6 +124,7 @@ impl Rates {
         permute_field(&mut self.sound_speed, order, &mut done);
         permute_field(&mut self.gravitational_potential, order, &mut done);
         permute_field(&mut self.dh, order, &mut done);
+        permute_field(&mut self.dav_alpha, order, &mut done);
         permute_field(&mut self.gravity_acceleration, order, &mut done);
         permute_field(&mut self.velocity_gradient, order, &mut done);
         permute_field(&mut self.damage_rate_bound, order, &mut done);
@@ -381,7 +384,7 @@ impl PairPass<'_> {
         art_stress: &A,
         xsph: &X,
         detail: Detail,
-    ) -> (Vec<ParticleRate>, Vec<Matrix3<f64>>) {
+    ) -> PairRates {
         let one = |a: usize| {
             let sums = match self.isa {
                 #[cfg(target_arch = "x86_64")]
@@ -392,10 +395,20 @@ impl PairPass<'_> {
             self.particle(a, sums)
         };
         let all = (0..self.p.len()).into_par_iter();
-        match detail {
-            Detail::Full => all.map(one).unzip(),
-            Detail::Step => (all.map(|a| one(a).0).collect(), Vec::new()),
-        }
+        let switch = self.cfg.viscosity_switch.is_some();
+        let (particle, (velocity_gradient, dav_alpha)) = match (detail, switch) {
+            (Detail::Full, true) => all.map(&one).map(|(r, g, d)| (r, (g, d))).unzip(),
+            (Detail::Full, false) => {
+                let (r, g) = all.map(&one).map(|(r, g, _)| (r, g)).unzip();
+                (r, (g, Vec::new()))
+            }
+            (Detail::Step, true) => {
+                let (r, d) = all.map(&one).map(|(r, _, d)| (r, d)).unzip();
+                (r, (Vec::new(), d))
+            }
+            (Detail::Step, false) => (all.map(|a| one(a).0).collect(), (Vec::new(), Vec::new())),
+        };
+        PairRates { particle, velocity_gradient, dav_alpha }
     }
 
     /// [`PairPass::rates`] with the optional terms that are on.
@@ -405,7 +418,7 @@ impl PairPass<'_> {
         art_stress: &Option<equations::artificial_stress::ArtificialStress>,
         xsph: &Option<equations::xsph::Xsph>,
         detail: Detail,
-    ) -> (Vec<ParticleRate>, Vec<Matrix3<f64>>) {
+    ) -> PairRates {
         match (art_stress, xsph) {
             (Some(a), Some(x)) => self.rates(momentum, a, x, detail),
             (Some(a), None) => self.rates(momentum, a, &Off, detail),
@@ -565,7 +578,7 @@ impl PairPass<'_> {
 
     /// Particle a's rates from its sums: the corrected velocity gradient, the Hooke–Jaumann
     /// rate, the damage rate, the viscosity switch, variable h and XSPH.
-    fn particle(&self, a: usize, sums: Sums) -> (ParticleRate, Matrix3<f64>) {
+    fn particle(&self, a: usize, sums: Sums) -> (ParticleRate, Matrix3<f64>, f64) {
         let (p, cfg, one) = (self.p, self.cfg, self.one);
         let me = &self.one.partners[a];
         let (ha, ca) = (me.h, one.local[a].signal_speed);
@@ -598,15 +611,22 @@ impl PairPass<'_> {
             denergy: sums.du_stress + sums.du_av,
             dstress,
             ddamage_cbrt,
-            dav_alpha,
             active_flaws: one.local[a].active_flaws,
             neighbours: sums.count,
             max_av_mu: sums.max_av_mu,
             signal_speed: ca,
             corrected,
         };
-        (rate, grad_v)
+        (rate, grad_v, dav_alpha)
     }
+}
+
+/// What the pair pass gives: every particle's rates, and the velocity gradient (for
+/// [`Detail::Full`]) and dα/dt (under the viscosity switch), empty otherwise.
+struct PairRates {
+    particle: Vec<ParticleRate>,
+    velocity_gradient: Vec<Matrix3<f64>>,
+    dav_alpha: Vec<f64>,
 }
 
 /// Evaluates every time derivative of `p`. `candidates` must hold, for every particle, at
@@ -659,7 +679,7 @@ fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail:
     });
     let corrected_term =
         corrected.as_ref().map(|(correction, stress)| CorrectedMomentumEnergy { correction, stress });
-    let (mut particle, velocity_gradient) = match &corrected_term {
+    let PairRates { mut particle, velocity_gradient, dav_alpha } = match &corrected_term {
         Some(m) => pass.with_momentum(m, &art_term, &xsph_term, detail),
         None => pass.with_momentum(&MomentumEnergy, &art_term, &xsph_term, detail),
     };
@@ -690,6 +710,7 @@ fn evaluate_on(p: &Particles, candidates: &NeighbourList, ctx: &Context, detail:
         sound_speed,
         gravitational_potential,
         dh,
+        dav_alpha,
         gravity_acceleration,
         velocity_gradient,
         damage_rate_bound: Vec::new(),

@@ -614,7 +614,10 @@ impl StepStart {
         self.h.clear();
         self.h.par_extend(p.h.par_iter().zip(r0.dh.par_iter()).map(|(&h, &dh)| h + dh * f));
         half(&mut self.damage_cbrt, &p.damage_cbrt, |r| r.ddamage_cbrt);
-        half(&mut self.av_alpha, &p.av_alpha, |r| r.dav_alpha);
+        // α moves only under the viscosity switch (both fields are empty otherwise).
+        self.av_alpha.clear();
+        self.av_alpha
+            .par_extend(p.av_alpha.par_iter().zip(&r0.dav_alpha).map(|(&alpha, &da)| alpha + da * f));
         self.ddamage_cbrt.clear();
         if keep_damage_rate {
             self.ddamage_cbrt.par_extend(r.par_iter().map(|r| r.ddamage_cbrt));
@@ -672,7 +675,7 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
             *d += r.ddamage_cbrt * dt;
             *act = r.active_flaws;
         });
-    av_alpha.par_iter_mut().zip(r0.particle.par_iter()).for_each(|(alpha, r)| *alpha += r.dav_alpha * dt);
+    av_alpha.par_iter_mut().zip(&r0.dav_alpha).for_each(|(alpha, da)| *alpha += da * dt);
     h.par_iter_mut().zip(&r0.dh).for_each(|(h, dh)| *h += dh * dt);
 }
 
@@ -716,9 +719,9 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
         });
     av_alpha
         .par_iter_mut()
-        .zip(r1.particle.par_iter())
-        .enumerate()
-        .for_each(|(a, (alpha, y))| *alpha = half.av_alpha[a] + y.dav_alpha * f);
+        .zip(&half.av_alpha)
+        .zip(&r1.dav_alpha)
+        .for_each(|((alpha, &alpha_half), &da)| *alpha = alpha_half + da * f);
     h.par_iter_mut().zip(&half.h).zip(&r1.dh).for_each(|((h, &h_half), &dh)| *h = h_half + dh * f);
     r1.damage_rate_bound =
         half.ddamage_cbrt.par_iter().zip(&r1.particle).map(|(&d0, y)| d0.max(y.ddamage_cbrt)).collect();

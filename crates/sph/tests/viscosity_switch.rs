@@ -48,9 +48,9 @@ fn rate_follows_the_formula_in_compression_and_expansion() {
             let source = if sign < 0.0 { 3.0 * k * (alpha_max - alpha) } else { 0.0 };
             let expected = decay + source;
             assert!(
-                (r.dav_alpha - expected).abs() <= 1e-10 * (decay.abs() + source.abs()),
+                (rates.dav_alpha[a] - expected).abs() <= 1e-10 * (decay.abs() + source.abs()),
                 "particle {a} (v = {sign} k x): dα/dt = {}, formula {expected}",
-                r.dav_alpha
+                rates.dav_alpha[a]
             );
         }
     }
