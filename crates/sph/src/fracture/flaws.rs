@@ -6,8 +6,8 @@
 //! j, so each particle's list is ascending by construction.
 //!
 //! The table keeps the thresholds in single precision: their relative rounding, at most
-//! 6e-8, is far below what the Weibull constants are known to (k to an order of magnitude, m
-//! to a few per cent; Nakamura et al. 2007, Lange et al. 1984), and the flaws, ~ln N per
+//! 6e-8, perturbs random draws from a law whose k and m are fits to fragmentation
+//! experiments, good to a few significant figures at best, and the flaws, ~ln N per
 //! particle, were after the particles the largest array a fracturing run holds (84 of
 //! ~1,250 bytes a particle at 39,000 particles). Rounding keeps each row ascending: j < j'
 //! gives ε_j ≤ ε_j' in f32 too (rounding is monotone).
