@@ -128,16 +128,23 @@ fn scenario(path: &std::path::Path, threads: usize) -> anyhow::Result<serde_json
     let d0 = sim.diagnostics();
     let mut steps_by_limit: BTreeMap<&'static str, u64> = BTreeMap::new();
     let mut neighbours = 0.0;
+    let (mut stepped, mut substeps, mut fine) = (0u64, 0u64, 0u64);
     let start = Instant::now();
     sim.run(ic.end_time, |p| {
         *steps_by_limit.entry(p.step.limit.name()).or_default() += 1;
         neighbours += p.step.neighbours_mean;
+        if p.step.substeps > 1 {
+            stepped += 1;
+            substeps += u64::from(p.step.substeps);
+            fine += p.step.fine_particles as u64;
+        }
         ControlFlow::Continue(())
     })?;
     let wall = start.elapsed().as_secs_f64();
     let d1 = sim.diagnostics();
     let steps = sim.steps();
     let evaluations = sim.evaluations();
+    let (region_evaluations, region_particles) = sim.region_evaluations();
     let p = sim.particles();
     let half = damaged_mass_fractions(p, ic.bodies.len(), 0.5);
     let most = damaged_mass_fractions(p, ic.bodies.len(), 0.9);
@@ -158,14 +165,29 @@ fn scenario(path: &std::path::Path, threads: usize) -> anyhow::Result<serde_json
         "steps_by_limit": steps_by_limit,
         "evaluations": evaluations,
         "derivative_evaluations_per_step": evaluations as f64 / steps.max(1) as f64,
+        "fracturing_region": {
+            "steps_with_substeps": stepped,
+            "substeps_mean": substeps as f64 / stepped.max(1) as f64,
+            "fine_particles_mean": fine as f64 / stepped.max(1) as f64,
+            "evaluations": region_evaluations,
+            "particle_evaluations": region_particles,
+        },
         "neighbour_list_builds": sim.list_builds(),
         "build_seconds": build_seconds,
         "wall_seconds": wall,
-        "particle_evaluations_per_second_per_core": n as f64 * evaluations as f64 / wall / threads as f64,
+        "particle_evaluations_per_second_per_core":
+            (n as f64 * evaluations as f64 + region_particles as f64) / wall / threads as f64,
         "threads": threads,
         "peak_rss_bytes": peak,
         "peak_rss_bytes_per_particle": peak.map(|b| b as f64 / n as f64),
         "damage": damage,
         "energy_change_relative": (d1.total_energy - d0.total_energy) / energy_scale,
+        "momentum_change_relative": momentum_change(&d0, &d1),
     }))
+}
+
+/// |p₁ − p₀| over the momentum scale Σ m|v| of the start.
+fn momentum_change(d0: &sph::Diagnostics, d1: &sph::Diagnostics) -> f64 {
+    let dp: f64 = (0..3).map(|k| (d1.momentum[k] - d0.momentum[k]).powi(2)).sum::<f64>().sqrt();
+    dp / d0.momentum_scale
 }

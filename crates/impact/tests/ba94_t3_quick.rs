@@ -1,6 +1,7 @@
 //! The quick T3 code test (3,000 target particles, to 10 µs): damage appears only in the
 //! target and first near the contact point, the one-particle lucite bullet stays undamaged
-//! and does not stick, mass is conserved exactly and momentum to rounding.
+//! and does not stick, mass is conserved exactly and momentum to rounding (to the coarse
+//! step's truncation error where the fracturing region took local time steps).
 
 use impact::scenario::Scenario;
 use sph::Simulation;
@@ -16,8 +17,11 @@ fn t3_quick_damage_pattern_and_conservation() {
         .with_start_time(ic.start_time);
     let d0 = sim.diagnostics();
     let mut first_damage: Option<f64> = None;
+    let mut substepped = 0;
     while sim.time() < ic.end_time {
-        sim.step(ic.end_time - sim.time()).unwrap();
+        if sim.step(ic.end_time - sim.time()).unwrap().substeps > 1 {
+            substepped += 1;
+        }
         let p = sim.particles();
         if first_damage.is_none() {
             let damaged: Vec<usize> = (0..p.len()).filter(|&a| p.damage_cbrt[a] > 0.0).collect();
@@ -53,10 +57,14 @@ fn t3_quick_damage_pattern_and_conservation() {
     assert!(nearest > 1.0 || (p.vel[bullet] - v).dot(&r) > 0.0, "the bullet sticks to the target");
     let d1 = sim.diagnostics();
     // Mass: particle masses never change. Momentum: pair forces are antisymmetric, so the
-    // total changes by rounding only (1e-12 of Σ m|v|, as for the elastic collision).
+    // total changes by rounding only (1e-12 of Σ m|v|, as for the elastic collision), except
+    // across the two levels of local time steps, where it moves by the coarse step's
+    // truncation error (1e-4: `damage_time_step.rs` argues the bound).
     assert_eq!(d1.mass, d0.mass);
     let dp = (0..3).map(|k| (d1.momentum[k] - d0.momentum[k]).powi(2)).sum::<f64>().sqrt();
-    assert!(dp <= 1e-12 * d0.momentum_scale.max(d1.momentum_scale), "Δp = {dp}");
+    let bound = if substepped > 0 { 1e-4 } else { 1e-12 };
+    eprintln!("{substepped} steps with local time steps, Δp {:e} of Σ m|v|", dp / d0.momentum_scale);
+    assert!(dp <= bound * d0.momentum_scale.max(d1.momentum_scale), "Δp = {dp}");
     eprintln!(
         "T3-quick: {} steps, first damage at {:e} s, energy drift {:e} of E0",
         sim.steps(),

@@ -229,6 +229,22 @@ pub struct RunConfig {
     /// the target mass with D > 0.5 at 6 ms is 40.0 % at 0.05 and 40.1 % at 0.025, but 36.9 %
     /// at 0.1; at 84 ms 49.4 % at 0.05 and 47.4 % at 0.1 (ARCHITECTURE.md, "Time step").
     pub max_damage_change: Option<f64>,
+    /// The most sub-steps the fracturing region takes inside one step; 16 (1: the cap above
+    /// is the step of every particle, as before local time steps). The cap binds only where
+    /// cracks grow, a fraction of a percent of the particles at a time, 5 to 8 times below the
+    /// step the other criteria allow (at most 13 measured); those particles and their
+    /// neighbours take sub-steps of dt/n, the rest dt ([`crate::local_time_steps`]). Beyond
+    /// this many the step shrinks. Runs with self-gravity or the corrected momentum equation,
+    /// whose right-hand side is not local to a particle's neighbours, take the cap globally.
+    /// On the seed's quick impact the damaged mass stays within a point of the global cap's
+    /// (ARCHITECTURE.md, "Time step"); momentum is kept to the coarse step's truncation error
+    /// (~2e-5 of Σ m|v|) instead of rounding.
+    pub damage_substeps: u32,
+    /// How many rings of kernel neighbours (r < 2 h_ab) around the particles the damage cap
+    /// limits take their sub-steps with them; 2. One ring left the seed's quick impact's
+    /// damaged mass 0.9 points above the global cap's on average over four flaw seeds (1.5 at
+    /// worst), two 0.5 (1.0 at worst), as the step limits must.
+    pub damage_substep_rings: u32,
     /// A step below this fraction of the first step's Courant dt ends the run; 1e-6.
     pub dt_collapse_fraction: f64,
     /// An upper bound on dt in seconds, if any.
@@ -271,6 +287,8 @@ impl Default for RunConfig {
             energy_floor: 1e-3,
             stress_floor: 1.0,
             max_damage_change: Some(0.05),
+            damage_substeps: 16,
+            damage_substep_rings: 2,
             dt_collapse_fraction: 1e-6,
             max_dt: None,
             neighbour_skin: 0.2,

@@ -18,6 +18,7 @@ pub mod gravity;
 pub mod kernel;
 pub mod lanes;
 pub mod lattice;
+pub mod local_time_steps;
 pub mod material;
 pub mod neighbours;
 pub mod particles;

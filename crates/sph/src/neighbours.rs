@@ -407,7 +407,7 @@ impl NeighbourList {
         (0..self.len()).map(|a| self.neighbours(a).count()).sum()
     }
 
-    fn from_rows(rows: Vec<Vec<u32>>) -> Self {
+    pub(crate) fn from_rows(rows: Vec<Vec<u32>>) -> Self {
         let mut data = Vec::new();
         let at = rows
             .iter()

@@ -5,9 +5,10 @@
 //! that reordering.
 //!
 //! The per-particle fields are declared once, in [`particle_fields!`]'s invocation below,
-//! which generates the struct, [`Particles::push`]'s defaults, [`Particles::permute`] and
-//! [`Particles::fields`] (what checks, snapshots and tests iterate over); the checkpoint is the
-//! struct's serde form. A new field is one line there.
+//! which generates the struct, [`Particles::push`]'s defaults, [`Particles::permute`],
+//! [`Particles::gather`], [`Particles::copy_from`] and [`Particles::fields`] (what checks,
+//! snapshots and tests iterate over); the checkpoint is the struct's serde form. A new field
+//! is one line there.
 
 use crate::fracture::FlawTable;
 use crate::symmetric::Symmetric;
@@ -164,6 +165,33 @@ macro_rules! particle_fields {
             /// cannot reuse).
             pub fn reserve_exact(&mut self, additional: usize) {
                 $( self.$rname.reserve_exact(additional); )*
+            }
+
+            /// The particles `indices` (in that order) as a set of their own; optional fields
+            /// come along where the set carries them, the flaw table does not (it is by id).
+            pub fn gather(&self, indices: &[usize]) -> Particles {
+                Particles {
+                    $( $rname: indices.iter().map(|&i| self.$rname[i]).collect(), )*
+                    $( $oname: if self.$oname.is_empty() {
+                        Vec::new()
+                    } else {
+                        indices.iter().map(|&i| self.$oname[i]).collect()
+                    }, )*
+                    flaws: FlawTable::default(),
+                }
+            }
+
+            /// Particle `targets[k]` takes every field of `from`'s particle `sources[k]`.
+            pub fn copy_from(&mut self, targets: &[usize], from: &Particles, sources: &[usize]) {
+                assert_eq!(targets.len(), sources.len(), "one source for each target");
+                $( for (&t, &s) in targets.iter().zip(sources) {
+                    self.$rname[t] = from.$rname[s];
+                } )*
+                $( if !self.$oname.is_empty() {
+                    for (&t, &s) in targets.iter().zip(sources) {
+                        self.$oname[t] = from.$oname[s];
+                    }
+                } )*
             }
 
             /// Every per-particle field, in declaration order.

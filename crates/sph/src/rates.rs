@@ -40,10 +40,12 @@ use crate::fracture::{
 use crate::gravity::{self, Sources};
 use crate::kernel::Kernel;
 use crate::lanes::{F64s, LANES};
+use crate::local_time_steps::StepSizes;
 use crate::material::Material;
 use crate::neighbours::NeighbourList;
 use crate::particles::{permute_field, Particles};
 use crate::rheology::hooke_jaumann::stress_rate;
+use crate::rheology::YieldState;
 use crate::symmetric::Symmetric;
 use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
@@ -129,6 +131,32 @@ impl Rates {
         permute_field(&mut self.velocity_gradient, order, &mut done);
         permute_field(&mut self.damage_rate_bound, order, &mut done);
     }
+
+    /// The rates a step integrates (`particle`, `dh`, `dav_alpha`) of the particles
+    /// `indices`, in that order.
+    pub(crate) fn gather_step(&self, indices: &[usize]) -> Rates {
+        let pick =
+            |v: &[f64]| if v.is_empty() { Vec::new() } else { indices.iter().map(|&i| v[i]).collect() };
+        Rates {
+            particle: indices.iter().map(|&i| self.particle[i]).collect(),
+            dh: pick(&self.dh),
+            dav_alpha: pick(&self.dav_alpha),
+            ..Rates::default()
+        }
+    }
+
+    /// Particle `targets[k]` takes the rates a step integrates of `from`'s `sources[k]`.
+    pub(crate) fn copy_step_from(&mut self, targets: &[usize], from: &Rates, sources: &[usize]) {
+        for (&t, &s) in targets.iter().zip(sources) {
+            self.particle[t] = from.particle[s];
+            if !self.dh.is_empty() {
+                self.dh[t] = from.dh[s];
+            }
+            if !self.dav_alpha.is_empty() {
+                self.dav_alpha[t] = from.dav_alpha[s];
+            }
+        }
+    }
 }
 
 /// Everything an evaluation reads besides the particles.
@@ -160,8 +188,57 @@ pub struct Context<'a> {
 pub struct DamageStep<'a> {
     /// D^(1/3)ₙ + dt/2 d(D^(1/3))/dtₙ of every particle: the correction's half-stepped start.
     pub half: &'a [f64],
-    /// dt/2.
-    pub half_dt: f64,
+    /// Each particle's dt.
+    pub sizes: StepSizes<'a>,
+}
+
+/// The crack growth each fracturing particle will have at the end of a step of `dt` from
+/// the rates `r0`: d(D^(1/3))/dt at the flaws active at the predicted state's strain, with
+/// that state's activated count, for every particle where it is positive (by index,
+/// ascending). The state is the prediction q + dt q̇ with the yield return applied, as the
+/// step's prediction gives it ([`crate::Simulation`]); the strain follows from the stress
+/// alone, as in pass one (`ARCHITECTURE.md`, "Time step": under local time steps this is how
+/// a particle whose growth starts or speeds up within a step is found before the step).
+pub(crate) fn predicted_growth(
+    p: &Particles,
+    r0: &Rates,
+    dt: f64,
+    materials: &[Material],
+    ranges: &[Range<usize>],
+    cfg: &RunConfig,
+) -> Vec<(usize, f64, u32)> {
+    let mut out = Vec::new();
+    for (mat, range) in materials.iter().zip(ranges) {
+        let Some(fc) = FractureConstants::of(mat) else { continue };
+        let (eos, rheology, mode) = (&mat.eos, &mat.rheology, cfg.von_mises_return);
+        let found: Vec<(usize, f64, u32)> = range
+            .clone()
+            .into_par_iter()
+            .filter_map(|a| {
+                let r = &r0.particle[a];
+                let thresholds = p.flaws.of(p.id[a]);
+                let weakest = f64::from(*thresholds.first()?);
+                let rho = p.density[a] + r.ddensity * dt;
+                let u = p.energy[a] + r.denergy * dt;
+                let dcbrt = (p.damage_cbrt[a] + r.ddamage_cbrt * dt).clamp(0.0, 1.0);
+                let damage = dcbrt * dcbrt * dcbrt;
+                let (mut pressure, mut sound_speed) = ([0.0], [0.0]);
+                eos.evaluate_range(&[rho], &[u], &mut pressure, &mut sound_speed);
+                let state = YieldState { eos, density: rho, energy: u, damage };
+                let s = rheology.plastic_return(&(p.stress[a] + r.dstress * dt).to_matrix(), &state, mode);
+                let sigma = s * (1.0 - damage) - Matrix3::identity() * damaged_pressure(pressure[0], damage);
+                if principal_value_bound(&sigma) <= weakest * (1.0 - damage) * fc.young_modulus {
+                    return None;
+                }
+                let now =
+                    flaws_at_strain(thresholds, largest_principal_value(&sigma), damage, fc.young_modulus);
+                let rate = damage_growth_rate(now, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
+                (rate > 0.0).then_some((a, rate, now.max(r.active_flaws)))
+            })
+            .collect();
+        out.extend(found);
+    }
+    out
 }
 
 /// Per-particle quantities of pass 1.
@@ -264,7 +341,7 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
                 damage_rate = damage_growth_rate(now, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
                 if let Some(step) = damage_step {
                     let cap = damage_cap(active, thresholds.len() as u32);
-                    let end = (step.half[a] + step.half_dt * damage_rate).clamp(0.0, cap);
+                    let end = (step.half[a] + 0.5 * step.sizes.of(a) * damage_rate).clamp(0.0, cap);
                     if end != dcbrt {
                         dcbrt = end;
                         damage = dcbrt * dcbrt * dcbrt;
@@ -824,7 +901,8 @@ mod tests {
             damage_step,
         };
         let predicted = evaluate(&p, &list, &ctx(None), Detail::Step);
-        let step = evaluate(&p, &list, &ctx(Some(DamageStep { half: &half, half_dt })), Detail::Step);
+        let sizes = StepSizes::uniform(2.0 * half_dt);
+        let step = evaluate(&p, &list, &ctx(Some(DamageStep { half: &half, sizes })), Detail::Step);
         let mut at_end = p.clone();
         let mut moved = 0;
         for (a, (r, &half)) in step.particle.iter().zip(&half).enumerate() {

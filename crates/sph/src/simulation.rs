@@ -1,15 +1,17 @@
 //! The simulation: particles, materials, configuration, and the time integrator.
 
+use crate::config::MomentumForm;
 use crate::config::RunConfig;
 use crate::diagnostics::Diagnostics;
 use crate::domain::Domain;
 use crate::error::SphError;
 use crate::fracture::{damage_cap, FlawTable, Fracture};
 use crate::gravity::{self, Sources};
+use crate::local_time_steps::{renumber, Region, StepSizes};
 use crate::material::Material;
 use crate::neighbours::{CellGrid, NeighbourList};
 use crate::particles::Particles;
-use crate::rates::{evaluate, Context, DamageStep, Detail, ParticleRate, Rates};
+use crate::rates::{evaluate, predicted_growth, Context, DamageStep, Detail, ParticleRate, Rates};
 use crate::rheology::YieldState;
 use crate::symmetric::Symmetric;
 use crate::time_step;
@@ -30,6 +32,11 @@ pub struct StepInfo {
     pub limiting_particle: Option<usize>,
     /// Mean number of neighbours at the start of the step.
     pub neighbours_mean: f64,
+    /// Sub-steps of dt/`substeps` the fracturing region took inside the step
+    /// ([`crate::local_time_steps`]); 1 where there was none.
+    pub substeps: u32,
+    /// Particles that took them (the ones the damage cap limits and their neighbours).
+    pub fine_particles: usize,
 }
 
 /// Progress reported to a run's observer after every step.
@@ -103,6 +110,10 @@ pub struct Simulation {
     evaluations: u64,
     /// Neighbour lists built so far by this object (not part of the state: for benchmarks).
     list_builds: u64,
+    /// The fracturing region's own evaluations so far, and the particles they evaluated
+    /// (not part of the state: for benchmarks).
+    region_evaluations: u64,
+    region_particle_evaluations: u64,
     /// The first-order fields at the start of the step being taken (scratch space kept
     /// between steps for its allocation).
     start: StepStart,
@@ -111,6 +122,12 @@ pub struct Simulation {
     /// out through `particles_mut` (the only ways their order or number can change). Not part
     /// of the state: rows are in index order, so results do not depend on when it was built.
     list: Option<VerletList>,
+    /// Which particles took the fracturing region's sub-steps in the step being taken
+    /// (scratch space kept between steps for its allocation; empty where none did).
+    fine: Vec<bool>,
+    /// Scratch space for the fracturing region's marks, one a particle (kept for its
+    /// allocation).
+    marks: Vec<u32>,
     /// The bodies whose particles keep their velocity ([`Simulation::with_held_bodies`]),
     /// ascending; empty in most runs.
     held_bodies: Vec<u32>,
@@ -159,7 +176,11 @@ impl Simulation {
             rates: None,
             evaluations: 0,
             list_builds: 0,
+            region_evaluations: 0,
+            region_particle_evaluations: 0,
             start: StepStart::default(),
+            fine: Vec::new(),
+            marks: Vec::new(),
             list: None,
             held_bodies: Vec::new(),
         };
@@ -247,7 +268,11 @@ impl Simulation {
             rates: c.rates,
             evaluations: 0,
             list_builds: 0,
+            region_evaluations: 0,
+            region_particle_evaluations: 0,
             start: StepStart::default(),
+            fine: Vec::new(),
+            marks: Vec::new(),
             list: None,
             held_bodies: c.held_bodies,
         })
@@ -296,6 +321,14 @@ impl Simulation {
         self.evaluations
     }
 
+    /// How many evaluations of the fracturing region's sub-steps this object has made
+    /// ([`crate::local_time_steps`]; the last sub-step of a step is the step's own
+    /// evaluation, counted in [`Simulation::evaluations`]), and how many particles' rates
+    /// they gave in all. Not part of the state.
+    pub fn region_evaluations(&self) -> (u64, u64) {
+        (self.region_evaluations, self.region_particle_evaluations)
+    }
+
     /// How many neighbour lists this object has built (at most one per evaluation; the
     /// Verlet criterion of the list decides). Not part of the state.
     pub fn list_builds(&self) -> u64 {
@@ -321,19 +354,20 @@ impl Simulation {
     /// (pressure, sound speed, velocity gradient and, with self-gravity, potential).
     pub fn rates(&self) -> Result<Rates, SphError> {
         let list = self.candidates()?;
-        Ok(self.rates_on(&self.particles, &list, Detail::Full, None))
+        Ok(self.rates_on(&self.particles, &self.ranges, &list, Detail::Full, None))
     }
 
     fn rates_on(
         &self,
         p: &Particles,
+        ranges: &[Range<usize>],
         candidates: &NeighbourList,
         detail: Detail,
         damage_step: Option<DamageStep>,
     ) -> Rates {
         let ctx = Context {
             materials: &self.materials,
-            ranges: &self.ranges,
+            ranges,
             config: &self.config,
             domain: &self.domain,
             damage_step,
@@ -363,43 +397,11 @@ impl Simulation {
     /// list is used changes no result (rows are in index order and the pair rule is applied
     /// exactly), only how often one is built.
     fn refresh_list(&mut self) -> Result<(), SphError> {
-        #[derive(Clone, Copy)]
-        struct Moved {
-            largest: f64,
-            lo: Vector3<f64>,
-            hi: Vector3<f64>,
-            growth: f64,
-            h_min: f64,
-        }
         let p = &self.particles;
-        let holds = self.list.as_ref().is_some_and(|v| {
-            let domain = &self.domain;
-            let none = Moved {
-                largest: 0.0,
-                lo: Vector3::repeat(f64::INFINITY),
-                hi: Vector3::repeat(f64::NEG_INFINITY),
-                growth: 0.0,
-                h_min: f64::INFINITY,
-            };
-            let m = (0..p.len())
-                .into_par_iter()
-                .map(|a| {
-                    let d = domain.separation(&p.pos[a], &v.pos[a]);
-                    Moved { largest: d.norm(), lo: d, hi: d, growth: p.h[a] / v.h[a], h_min: v.h[a] }
-                })
-                .reduce(
-                    || none,
-                    |x, y| Moved {
-                        largest: x.largest.max(y.largest),
-                        lo: x.lo.inf(&y.lo),
-                        hi: x.hi.sup(&y.hi),
-                        growth: x.growth.max(y.growth),
-                        h_min: x.h_min.min(y.h_min),
-                    },
-                );
-            let r = m.largest.min(0.5 * (m.hi - m.lo).norm());
-            r <= m.h_min * (1.0 + self.config.neighbour_skin - m.growth)
-        });
+        let holds = self
+            .list
+            .as_ref()
+            .is_some_and(|v| moved(&self.domain, v, &p.pos, &p.h, |a| a).within(self.config.neighbour_skin));
         if !holds {
             // The old list goes before the new one is built, so that the two never coexist.
             self.list = None;
@@ -412,14 +414,195 @@ impl Simulation {
     }
 
     /// The right-hand side of the current particles, on the Verlet list kept or rebuilt; at
-    /// a step's predicted state (`half_dt` = dt/2 of the step) with the step's end-of-step
-    /// damage ([`DamageStep`]).
-    fn evaluate_now(&mut self, half_dt: Option<f64>) -> Result<Rates, SphError> {
+    /// a step's predicted state (`sizes` each particle's dt of the step) with the step's
+    /// end-of-step damage ([`DamageStep`]).
+    fn evaluate_now(&mut self, sizes: Option<StepSizes>) -> Result<Rates, SphError> {
         self.refresh_list()?;
         self.evaluations += 1;
         let list = &self.list.as_ref().expect("refresh_list keeps a list").list;
-        let damage_step = half_dt.map(|half_dt| DamageStep { half: &self.start.damage_cbrt, half_dt });
-        Ok(self.rates_on(&self.particles, list, Detail::Step, damage_step))
+        let damage_step = sizes.map(|sizes| DamageStep { half: &self.start.damage_cbrt, sizes });
+        Ok(self.rates_on(&self.particles, &self.ranges, list, Detail::Step, damage_step))
+    }
+
+    /// Whether the fracturing region's own evaluations are possible: its right-hand side must
+    /// be local to its particles' neighbours, which self-gravity's and the corrected momentum
+    /// equation's (it reads the neighbours' correction matrices, whose rows the region does
+    /// not hold for its ring) are not.
+    fn local_damage_steps(&self) -> bool {
+        self.config.damage_substeps > 1
+            && self.config.max_damage_change.is_some()
+            && self.config.self_gravity.is_none()
+            && self.config.momentum != MomentumForm::Corrected
+    }
+
+    /// The fracturing region's sub-steps of one step of `dt` ([`crate::local_time_steps`]):
+    /// the region of `seeds` takes `n` − 1 sub-steps of dt/n on its own, each with the
+    /// one-evaluation predictor–corrector of [`Simulation`], its ring at the prediction from
+    /// the step's start; then its state and its rates replace those of the step's start, so
+    /// that the step's last sub-step is the step itself. Returns which particles are fine,
+    /// by index, and how many.
+    fn substep_region(
+        &mut self,
+        seeds: Vec<usize>,
+        r0: &mut Rates,
+        dt: f64,
+        n: u32,
+        flags: &mut Vec<bool>,
+    ) -> Result<usize, SphError> {
+        self.refresh_list()?;
+        let delta = dt / f64::from(n);
+        let n_materials = self.materials.len();
+        let rings = self.config.damage_substep_rings as usize;
+        let list = &self.list.as_ref().expect("refresh_list keeps a list").list;
+        let mut region =
+            Region::new(&seeds, rings, &self.particles, list, n_materials, &self.domain, &mut self.marks);
+        drop(seeds);
+        let mut set = region.gather(&self.particles);
+        let mut set_rates = r0.gather_step(&region.members);
+        let mut start = StepStart::default();
+        let mut all_moved = self.moved_since_list();
+        for j in 1..n {
+            let tau = f64::from(j) * delta;
+            // The ring starts every sub-step from the step's start: its state at τ is its
+            // prediction from there.
+            set.copy_from(&region.ring_local, &self.particles, &region.ring);
+            renumber(&mut set);
+            while !self.region_list_holds(all_moved, &region, &set, &set_rates, tau, delta) {
+                // The list does not hold the sub-step's predicted state: build it there (the
+                // region's particles predicted, the others at the step's start), and the
+                // ring of the same fine particles anew on it.
+                self.rebuild_list_with(&region, &set, &set_rates, tau, delta)?;
+                all_moved = self.moved_since_list();
+                let k: Vec<usize> = (0..region.fine.len()).collect();
+                let fine_state = set.gather(&region.fine_local);
+                let fine_rates = set_rates.gather_step(&region.fine_local);
+                let list = &self.list.as_ref().expect("rebuild_list_with keeps a list").list;
+                region = Region::new(
+                    &region.fine,
+                    0,
+                    &self.particles,
+                    list,
+                    n_materials,
+                    &self.domain,
+                    &mut self.marks,
+                );
+                set = region.gather(&self.particles);
+                set.copy_from(&region.fine_local, &fine_state, &k);
+                renumber(&mut set);
+                set_rates = r0.gather_step(&region.members);
+                set_rates.copy_step_from(&region.fine_local, &fine_rates, &k);
+            }
+            let sizes = StepSizes { dt: tau, fine: &region.is_fine, fine_dt: delta };
+            let time = self.time + tau;
+            start.save_half(&set, &set_rates, sizes, false);
+            predict(&mut set, &set_rates, sizes);
+            self.finish_region(&mut set, &region, time)?;
+            let damage_step = Some(DamageStep { half: &start.damage_cbrt, sizes });
+            let mut r = self.rates_on(&set, &region.ranges, &region.list, Detail::Step, damage_step);
+            self.region_evaluations += 1;
+            self.region_particle_evaluations += region.fine.len() as u64;
+            // The ring is not evaluated (its rows are empty): it keeps the step's start's rates.
+            r.copy_step_from(&region.ring_local, &set_rates, &region.ring_local);
+            correct(&mut set, &start, &mut r, sizes);
+            self.finish_region(&mut set, &region, time)?;
+            set_rates.copy_step_from(&region.fine_local, &r, &region.fine_local);
+        }
+        for (&i, &g) in region.fine_local.iter().zip(&region.fine) {
+            set.id[i] = self.particles.id[g];
+        }
+        self.particles.copy_from(&region.fine, &set, &region.fine_local);
+        r0.copy_step_from(&region.fine, &set_rates, &region.fine_local);
+        flags.resize(self.particles.len(), false);
+        for &g in &region.fine {
+            flags[g] = true;
+        }
+        Ok(region.fine.len())
+    }
+
+    /// How far every particle moved since the Verlet list was built (none without a list).
+    fn moved_since_list(&self) -> Option<Moved> {
+        let p = &self.particles;
+        self.list.as_ref().map(|v| moved(&self.domain, v, &p.pos, &p.h, |a| a))
+    }
+
+    /// The region's predicted positions and h of one sub-step (as [`predict`] gives them).
+    fn region_predicted(set: &Particles, rates: &Rates, sizes: StepSizes) -> (Vec<Vector3<f64>>, Vec<f64>) {
+        let pos = (0..set.len())
+            .map(|i| {
+                let (dt, r) = (sizes.of(i), &rates.particle[i]);
+                set.pos[i] + (r.dpos * dt + r.dvel * (0.5 * dt * dt))
+            })
+            .collect();
+        let h = (0..set.len())
+            .map(|i| rates.dh.get(i).map_or(set.h[i], |dh| set.h[i] + dh * sizes.of(i)))
+            .collect();
+        (pos, h)
+    }
+
+    /// Whether the Verlet list holds the sub-step's predicted state: the region's particles
+    /// predicted, the others at the step's start, `all` the motion of every particle at the
+    /// step's start (as [`Simulation::refresh_list`] asks, over both: a particle of the
+    /// region is counted at both places, which only tightens it).
+    fn region_list_holds(
+        &self,
+        all: Option<Moved>,
+        region: &Region,
+        set: &Particles,
+        rates: &Rates,
+        tau: f64,
+        delta: f64,
+    ) -> bool {
+        let (Some(v), Some(all)) = (self.list.as_ref(), all) else { return false };
+        let sizes = StepSizes { dt: tau, fine: &region.is_fine, fine_dt: delta };
+        let (pos, h) = Self::region_predicted(set, rates, sizes);
+        let mine = moved(&self.domain, v, &pos, &h, |i| region.members[i]);
+        all.merge(mine).within(self.config.neighbour_skin)
+    }
+
+    /// Builds the Verlet list at the sub-step's predicted state (the region's particles
+    /// predicted, the others at the step's start).
+    fn rebuild_list_with(
+        &mut self,
+        region: &Region,
+        set: &Particles,
+        rates: &Rates,
+        tau: f64,
+        delta: f64,
+    ) -> Result<(), SphError> {
+        let sizes = StepSizes { dt: tau, fine: &region.is_fine, fine_dt: delta };
+        let (mut pos, h) = Self::region_predicted(set, rates, sizes);
+        let domain = self.domain;
+        pos.iter_mut().for_each(|x| domain.wrap(x));
+        let kept: Vec<(Vector3<f64>, f64)> =
+            region.members.iter().map(|&g| (self.particles.pos[g], self.particles.h[g])).collect();
+        for (k, &g) in region.members.iter().enumerate() {
+            self.particles.pos[g] = pos[k];
+            self.particles.h[g] = h[k];
+        }
+        self.list = None;
+        let built = self.candidates();
+        let at = (self.particles.pos.clone(), self.particles.h.clone());
+        for (&g, &(x, h)) in region.members.iter().zip(&kept) {
+            self.particles.pos[g] = x;
+            self.particles.h[g] = h;
+        }
+        self.list_builds += 1;
+        self.list = Some(VerletList { list: built?, pos: at.0, h: at.1 });
+        Ok(())
+    }
+
+    /// [`finish`] on the region's particles, with a failure reported by the particle's id.
+    fn finish_region(&self, set: &mut Particles, region: &Region, time: f64) -> Result<(), SphError> {
+        let cfg = &self.config;
+        finish(set, &self.materials, &region.ranges, cfg, &self.domain, time).map_err(|e| match e {
+            SphError::NonFinite { particle_id, field, value, time } => SphError::NonFinite {
+                particle_id: self.particles.id[region.members[particle_id as usize]],
+                field,
+                value,
+                time,
+            },
+            e => e,
+        })
     }
 
     /// Sorts particles by material, and by cell inside each material range.
@@ -451,28 +634,33 @@ impl Simulation {
     /// the drift and prediction, then yield, floors, caps and wrap, and the finiteness check;
     /// keep the Verlet list or rebuild it if particles moved beyond the skin, and evaluate f*;
     /// the correction, then yield, floors, caps, wrap and the check again; reorder by cell
-    /// (and drop the list) every `reorder_interval` steps.
+    /// (and drop the list) every `reorder_interval` steps. Where the damage cap limits some
+    /// particles below dt, they and their neighbours first take their sub-steps but the last
+    /// ([`crate::local_time_steps`]), which the stages above then finish with dt/n for them.
     pub fn step(&mut self, dt_max: f64) -> Result<StepInfo, SphError> {
-        let r0 = match self.rates.take() {
+        let mut r0 = match self.rates.take() {
             Some(r) => r,
             None => self.evaluate_now(None)?,
         };
-        let mut info = self.time_step(&r0)?;
-        if dt_max < info.dt {
-            info.dt = dt_max;
-            info.limit = StepLimit::EndTime;
-            info.limiting_particle = None;
-        }
+        let (mut info, seeds) = self.time_step(&r0, dt_max)?;
         let dt = info.dt;
+        // The fine flags are scratch space kept between steps for their allocation.
+        let mut fine = std::mem::take(&mut self.fine);
+        fine.clear();
+        if info.substeps > 1 {
+            info.fine_particles = self.substep_region(seeds, &mut r0, dt, info.substeps, &mut fine)?;
+        }
+        let sizes = StepSizes { dt, fine: &fine, fine_dt: dt / f64::from(info.substeps) };
         // The damage cap's predictor rate, only where something can fracture.
         let capped = self.config.max_damage_change.is_some()
             && self.materials.iter().any(|m| m.fracture != Fracture::None);
-        self.start.save_half(&self.particles, &r0, dt, capped);
-        predict(&mut self.particles, &r0, dt);
+        self.start.save_half(&self.particles, &r0, sizes, capped);
+        predict(&mut self.particles, &r0, sizes);
         drop(r0);
         self.finish_stage(self.time + dt)?;
-        let mut r1 = self.evaluate_now(Some(0.5 * dt))?;
-        correct(&mut self.particles, &self.start, &mut r1, dt);
+        let mut r1 = self.evaluate_now(Some(sizes))?;
+        correct(&mut self.particles, &self.start, &mut r1, sizes);
+        self.fine = fine;
         self.time += dt;
         self.steps += 1;
         self.finish_stage(self.time)?;
@@ -502,81 +690,200 @@ impl Simulation {
         Ok(RunEnd::Reached)
     }
 
-    /// Yield limit, density floor, damage cap, periodic wrap and the finiteness check after a
-    /// stage.
+    /// [`finish`] on every particle.
     fn finish_stage(&mut self, time: f64) -> Result<(), SphError> {
-        let mode = self.config.von_mises_return;
-        for (mat, range) in self.materials.iter().zip(&self.ranges) {
-            let (rheology, eos) = (&mat.rheology, &mat.eos);
-            let r = range.clone();
-            let p = &mut self.particles;
-            p.stress[r.clone()]
-                .par_iter_mut()
-                .zip(p.energy[r.clone()].par_iter())
-                .zip(p.density[r.clone()].par_iter())
-                .zip(p.damage_cbrt[r].par_iter())
-                .for_each(|(((s, &energy), &density), &d)| {
-                    let state = YieldState { eos, density, energy, damage: d * d * d };
-                    *s = Symmetric::from_upper(&rheology.plastic_return(&s.to_matrix(), &state, mode));
-                });
-        }
-        // Continuity in docs/physics.md's form changes ρ_a at the rate of its neighbours' mass, so
-        // a particle whose ρ_a lags its neighbourhood (ice beside basalt) reaches ρ = 0 in
-        // finite time in a free expansion, where material without tension does not resist
-        // (`tests/free_expansion.rs`). The density is kept at or above `density_floor` ρ0,
-        // the scale docs/physics.md's rate limit already resolves ρ to (ARCHITECTURE.md,
-        // "Deviations"). A non-finite density fails the comparison and is reported below.
-        for (mat, range) in self.materials.iter().zip(&self.ranges) {
-            if let Some(rho0) = mat.eos.reference_density() {
-                let floor = self.config.density_floor * rho0;
-                self.particles.density[range.clone()].par_iter_mut().for_each(|rho| {
-                    if *rho < floor {
-                        *rho = floor;
-                    }
-                });
-            }
-        }
-        if let Some(switch) = self.config.viscosity_switch {
-            let (lo, hi) = (switch.alpha_min, self.config.av_alpha);
-            self.particles.av_alpha.par_iter_mut().for_each(|alpha| *alpha = alpha.clamp(lo, hi));
-        }
-        let p = &mut self.particles;
-        let flaws = &p.flaws;
-        p.damage_cbrt.par_iter_mut().zip(&p.active_flaws).zip(&p.id).for_each(|((d, &act), &id)| {
-            let n_flaws = if flaws.is_empty() { 0 } else { flaws.of(id).len() as u32 };
-            *d = d.clamp(0.0, damage_cap(act, n_flaws));
-        });
-        let domain = self.domain;
-        p.pos.par_iter_mut().for_each(|x| domain.wrap(x));
-        check_finite(p, time)
+        finish(&mut self.particles, &self.materials, &self.ranges, &self.config, &self.domain, time)
     }
 
-    /// dt from the criteria of [`crate::time_step`]; a step below `dt_collapse_fraction` of
-    /// the first step's Courant limit ends the run.
-    fn time_step(&mut self, rates: &Rates) -> Result<StepInfo, SphError> {
-        let choice = time_step::choose(&self.particles, &self.materials, &self.ranges, &self.config, rates);
-        let info = StepInfo {
+    /// dt from the criteria of [`crate::time_step`], at most `dt_max`, and under local time
+    /// steps the fracturing region's sub-steps and its seeds (the particles whose damage step
+    /// is below dt, by index); a step below `dt_collapse_fraction` of the first step's
+    /// Courant limit (the fine level's, where it has one) ends the run.
+    ///
+    /// The region takes n = ⌈dt/dt_d⌉ sub-steps, dt_d the smallest damage step, at most
+    /// `RunConfig::damage_substeps`: beyond that dt shrinks to that many damage steps.
+    fn time_step(&mut self, rates: &Rates, dt_max: f64) -> Result<(StepInfo, Vec<usize>), SphError> {
+        let local = self.local_damage_steps();
+        let choice =
+            time_step::choose(&self.particles, &self.materials, &self.ranges, &self.config, rates, local);
+        let mut info = StepInfo {
             dt: choice.dt,
             limit: choice.limit,
             limiting_particle: choice.particle,
             neighbours_mean: choice.neighbours_mean,
+            substeps: 1,
+            fine_particles: 0,
         };
+        // The damage steps of the growth at the step's predicted end too, where it is faster
+        // than the bound (it starts or speeds up within the step).
+        let mut damage = choice.damage;
+        if local {
+            if let Some(max_change) = self.config.max_damage_change {
+                let p = &self.particles;
+                let ahead = predicted_growth(
+                    p,
+                    rates,
+                    info.dt.min(dt_max),
+                    &self.materials,
+                    &self.ranges,
+                    &self.config,
+                );
+                damage.extend(ahead.into_iter().filter_map(|(a, rate, active)| {
+                    let headroom = damage_cap(active, p.flaws.of(p.id[a]).len() as u32) - p.damage_cbrt[a];
+                    (headroom > max_change).then(|| (a, max_change / rate))
+                }));
+                damage.sort_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
+                damage.dedup_by_key(|x| x.0);
+            }
+        }
+        // The smallest damage step (the first particle of the smallest), if below dt.
+        let smallest =
+            damage.iter().copied().reduce(|x, y| if y.1 < x.1 { y } else { x }).filter(|&(_, d)| d < info.dt);
         let cfg = &self.config;
         let first = *self.first_courant_dt.get_or_insert(choice.courant_min);
-        let collapsed = info.dt.is_nan() || info.dt < cfg.dt_collapse_fraction * first;
+        let (shortest, criterion, particle) = match smallest {
+            Some((a, d)) => (d, StepLimit::Damage, Some(a)),
+            None => (info.dt, info.limit, info.limiting_particle),
+        };
+        let collapsed = shortest.is_nan() || shortest < cfg.dt_collapse_fraction * first;
         if collapsed {
-            let a = info.limiting_particle.unwrap_or(0);
+            let a = particle.unwrap_or(0);
             return Err(SphError::TimeStepCollapse {
-                dt: info.dt,
+                dt: shortest,
                 first_dt: first,
                 fraction: cfg.dt_collapse_fraction,
                 particle_id: self.particles.id.get(a).copied().unwrap_or(0),
-                criterion: info.limit.name(),
+                criterion: criterion.name(),
                 time: self.time,
             });
         }
-        Ok(info)
+        if dt_max < info.dt {
+            info.dt = dt_max;
+            info.limit = StepLimit::EndTime;
+            info.limiting_particle = None;
+        }
+        let mut seeds = Vec::new();
+        if let Some((a, d)) = smallest.filter(|&(_, d)| d < info.dt) {
+            let most = f64::from(cfg.damage_substeps);
+            let n = (info.dt / d).ceil();
+            if n > most {
+                info.dt = most * d;
+                info.limit = StepLimit::Damage;
+                info.limiting_particle = Some(a);
+            }
+            info.substeps = n.min(most) as u32;
+            seeds = damage.iter().filter(|&&(_, d)| d < info.dt).map(|&(b, _)| b).collect();
+        }
+        Ok((info, seeds))
     }
+}
+
+/// How far particles moved since a Verlet list was built ([`Simulation::refresh_list`]).
+#[derive(Clone, Copy)]
+struct Moved {
+    largest: f64,
+    lo: Vector3<f64>,
+    hi: Vector3<f64>,
+    growth: f64,
+    h_min: f64,
+}
+
+impl Moved {
+    const NONE: Moved = Moved {
+        largest: 0.0,
+        lo: Vector3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
+        hi: Vector3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
+        growth: 0.0,
+        h_min: f64::INFINITY,
+    };
+
+    fn merge(self, y: Moved) -> Moved {
+        Moved {
+            largest: self.largest.max(y.largest),
+            lo: self.lo.inf(&y.lo),
+            hi: self.hi.sup(&y.hi),
+            growth: self.growth.max(y.growth),
+            h_min: self.h_min.min(y.h_min),
+        }
+    }
+
+    /// Whether the list still holds every pair ([`Simulation::refresh_list`] argues it).
+    fn within(self, skin: f64) -> bool {
+        let r = self.largest.min(0.5 * (self.hi - self.lo).norm());
+        r <= self.h_min * (1.0 + skin - self.growth)
+    }
+}
+
+/// The motion since `v` was built of particles at `pos` with `h`, the i-th being the list's
+/// particle `index(i)`.
+fn moved(
+    domain: &Domain,
+    v: &VerletList,
+    pos: &[Vector3<f64>],
+    h: &[f64],
+    index: impl Fn(usize) -> usize + Sync,
+) -> Moved {
+    (0..pos.len())
+        .into_par_iter()
+        .map(|i| {
+            let a = index(i);
+            let d = domain.separation(&pos[i], &v.pos[a]);
+            Moved { largest: d.norm(), lo: d, hi: d, growth: h[i] / v.h[a], h_min: v.h[a] }
+        })
+        .reduce(|| Moved::NONE, Moved::merge)
+}
+
+/// Yield limit, density floor, damage cap, periodic wrap and the finiteness check after a
+/// stage, on the particles `p` whose materials lie in `ranges`.
+fn finish(
+    p: &mut Particles,
+    materials: &[Material],
+    ranges: &[Range<usize>],
+    config: &RunConfig,
+    domain: &Domain,
+    time: f64,
+) -> Result<(), SphError> {
+    let mode = config.von_mises_return;
+    for (mat, range) in materials.iter().zip(ranges) {
+        let (rheology, eos) = (&mat.rheology, &mat.eos);
+        let r = range.clone();
+        p.stress[r.clone()]
+            .par_iter_mut()
+            .zip(p.energy[r.clone()].par_iter())
+            .zip(p.density[r.clone()].par_iter())
+            .zip(p.damage_cbrt[r].par_iter())
+            .for_each(|(((s, &energy), &density), &d)| {
+                let state = YieldState { eos, density, energy, damage: d * d * d };
+                *s = Symmetric::from_upper(&rheology.plastic_return(&s.to_matrix(), &state, mode));
+            });
+    }
+    // Continuity in docs/physics.md's form changes ρ_a at the rate of its neighbours' mass, so
+    // a particle whose ρ_a lags its neighbourhood (ice beside basalt) reaches ρ = 0 in
+    // finite time in a free expansion, where material without tension does not resist
+    // (`tests/free_expansion.rs`). The density is kept at or above `density_floor` ρ0,
+    // the scale docs/physics.md's rate limit already resolves ρ to (ARCHITECTURE.md,
+    // "Deviations"). A non-finite density fails the comparison and is reported below.
+    for (mat, range) in materials.iter().zip(ranges) {
+        if let Some(rho0) = mat.eos.reference_density() {
+            let floor = config.density_floor * rho0;
+            p.density[range.clone()].par_iter_mut().for_each(|rho| {
+                if *rho < floor {
+                    *rho = floor;
+                }
+            });
+        }
+    }
+    if let Some(switch) = config.viscosity_switch {
+        let (lo, hi) = (switch.alpha_min, config.av_alpha);
+        p.av_alpha.par_iter_mut().for_each(|alpha| *alpha = alpha.clamp(lo, hi));
+    }
+    let flaws = &p.flaws;
+    p.damage_cbrt.par_iter_mut().zip(&p.active_flaws).zip(&p.id).for_each(|((d, &act), &id)| {
+        let n_flaws = if flaws.is_empty() { 0 } else { flaws.of(id).len() as u32 };
+        *d = d.clamp(0.0, damage_cap(act, n_flaws));
+    });
+    p.pos.par_iter_mut().for_each(|x| domain.wrap(x));
+    check_finite(p, time)
 }
 
 /// The first-order fields at the start of a step, which the correction starts from (the
@@ -601,31 +908,36 @@ impl StepStart {
     /// half of the trapezoid already added, so that the rates q̇ₙ are not needed again and
     /// are dropped before the evaluation that replaces them (one set of rates in memory, not
     /// two).
-    fn save_half(&mut self, p: &Particles, r0: &Rates, dt: f64, keep_damage_rate: bool) {
-        let f = 0.5 * dt;
+    fn save_half(&mut self, p: &Particles, r0: &Rates, sizes: StepSizes, keep_damage_rate: bool) {
+        let f = |a: usize| 0.5 * sizes.of(a);
         let r = &r0.particle;
         let half = |dst: &mut Vec<f64>, q: &[f64], rate: fn(&ParticleRate) -> f64| {
             dst.clear();
-            dst.par_extend(q.par_iter().zip(r.par_iter()).map(|(&q, r)| q + rate(r) * f));
+            dst.par_extend(q.par_iter().zip(r.par_iter()).enumerate().map(|(a, (&q, r))| q + rate(r) * f(a)));
         };
         half(&mut self.density, &p.density, |r| r.ddensity);
         half(&mut self.energy, &p.energy, |r| r.denergy);
         // h moves only under variable h (`Rates::dh` is empty otherwise).
         self.h.clear();
-        self.h.par_extend(p.h.par_iter().zip(r0.dh.par_iter()).map(|(&h, &dh)| h + dh * f));
+        self.h
+            .par_extend(p.h.par_iter().zip(r0.dh.par_iter()).enumerate().map(|(a, (&h, &dh))| h + dh * f(a)));
         half(&mut self.damage_cbrt, &p.damage_cbrt, |r| r.ddamage_cbrt);
         // α moves only under the viscosity switch (both fields are empty otherwise).
         self.av_alpha.clear();
-        self.av_alpha
-            .par_extend(p.av_alpha.par_iter().zip(&r0.dav_alpha).map(|(&alpha, &da)| alpha + da * f));
+        self.av_alpha.par_extend(
+            p.av_alpha.par_iter().zip(&r0.dav_alpha).enumerate().map(|(a, (&alpha, &da))| alpha + da * f(a)),
+        );
         self.ddamage_cbrt.clear();
         if keep_damage_rate {
             self.ddamage_cbrt.par_extend(r.par_iter().map(|r| r.ddamage_cbrt));
         }
         self.vel.clear();
-        self.vel.par_extend(p.vel.par_iter().zip(r.par_iter()).map(|(&v, r)| v + r.dvel * f));
+        self.vel
+            .par_extend(p.vel.par_iter().zip(r.par_iter()).enumerate().map(|(a, (&v, r))| v + r.dvel * f(a)));
         self.stress.clear();
-        self.stress.par_extend(p.stress.par_iter().zip(r.par_iter()).map(|(&s, r)| s + r.dstress * f));
+        self.stress.par_extend(
+            p.stress.par_iter().zip(r.par_iter()).enumerate().map(|(a, (&s, r))| s + r.dstress * f(a)),
+        );
     }
 }
 
@@ -656,8 +968,7 @@ fn hold(p: &Particles, held: &[u32], rates: &mut Rates) {
     });
 }
 
-fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
-    let half_dt2 = 0.5 * dt * dt;
+fn predict(p: &mut Particles, r0: &Rates, sizes: StepSizes) {
     let Particles { pos, vel, density, energy, h, stress, damage_cbrt, active_flaws, av_alpha, .. } = p;
     pos.par_iter_mut()
         .zip(vel.par_iter_mut())
@@ -666,7 +977,10 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
         .zip(stress.par_iter_mut())
         .zip(damage_cbrt.par_iter_mut().zip(active_flaws.par_iter_mut()))
         .zip(r0.particle.par_iter())
-        .for_each(|((((((x, v), rho), u), s), (d, act)), r)| {
+        .enumerate()
+        .for_each(|(a, ((((((x, v), rho), u), s), (d, act)), r))| {
+            let dt = sizes.of(a);
+            let half_dt2 = 0.5 * dt * dt;
             *x += r.dpos * dt + r.dvel * half_dt2;
             *v += r.dvel * dt;
             *rho += r.ddensity * dt;
@@ -675,8 +989,12 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
             *d += r.ddamage_cbrt * dt;
             *act = r.active_flaws;
         });
-    av_alpha.par_iter_mut().zip(&r0.dav_alpha).for_each(|(alpha, da)| *alpha += da * dt);
-    h.par_iter_mut().zip(&r0.dh).for_each(|(h, dh)| *h += dh * dt);
+    av_alpha
+        .par_iter_mut()
+        .zip(&r0.dav_alpha)
+        .enumerate()
+        .for_each(|(a, (alpha, da))| *alpha += da * sizes.of(a));
+    h.par_iter_mut().zip(&r0.dh).enumerate().for_each(|(a, (h, dh))| *h += dh * sizes.of(a));
 }
 
 /// The correction q ← qₙ + dt/2 (q̇₀ + q̇₁) of every first-order field, from the half-stepped
@@ -694,8 +1012,8 @@ fn predict(p: &mut Particles, r0: &Rates, dt: f64) {
 /// the particles have, and the step's energy error is Heun's, dt²/8 Σ m |a₁ − a₀|². Per
 /// particle this books the O(dt²) work on the particle itself rather than on its pairs,
 /// within the scheme's local error. Gravity is left out: its force does not depend on v.
-fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
-    let f = 0.5 * dt;
+fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, sizes: StepSizes) {
+    let f = |a: usize| 0.5 * sizes.of(a);
     let gravity = &r1.gravity_acceleration;
     let Particles { vel, density, energy, h, stress, damage_cbrt, active_flaws, av_alpha, .. } = p;
     vel.par_iter_mut()
@@ -707,6 +1025,7 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
         .enumerate()
         .for_each(|(a, (((((v, rho), u), s), (d, act)), y))| {
             let a_gravity = gravity.get(a).copied().unwrap_or_else(Vector3::zeros);
+            let f = f(a);
             let v1 = half.vel[a] + y.dvel * f;
             let e = *v - v1;
             *v = v1;
@@ -721,8 +1040,13 @@ fn correct(p: &mut Particles, half: &StepStart, r1: &mut Rates, dt: f64) {
         .par_iter_mut()
         .zip(&half.av_alpha)
         .zip(&r1.dav_alpha)
-        .for_each(|((alpha, &alpha_half), &da)| *alpha = alpha_half + da * f);
-    h.par_iter_mut().zip(&half.h).zip(&r1.dh).for_each(|((h, &h_half), &dh)| *h = h_half + dh * f);
+        .enumerate()
+        .for_each(|(a, ((alpha, &alpha_half), &da))| *alpha = alpha_half + da * f(a));
+    h.par_iter_mut()
+        .zip(&half.h)
+        .zip(&r1.dh)
+        .enumerate()
+        .for_each(|(a, ((h, &h_half), &dh))| *h = h_half + dh * f(a));
     r1.damage_rate_bound =
         half.ddamage_cbrt.par_iter().zip(&r1.particle).map(|(&d0, y)| d0.max(y.ddamage_cbrt)).collect();
     // Its only reader was the energy bookkeeping above: the rates the next step starts from

@@ -21,7 +21,9 @@
 //!   steep flaw distribution it breaks a particle within a few Courant steps, a time the step
 //!   must resolve to keep the damaged mass within a point of its converged value
 //!   (ARCHITECTURE.md, "Time step"). A particle within the cap's reach of its cap
-//!   n_act/n_flaws cannot pass it, and sets no limit.
+//!   n_act/n_flaws cannot pass it, and sets no limit. Under local time steps
+//!   ([`crate::local_time_steps`]) the cap does not enter dt: each particle's damage step is
+//!   returned, and the particles it limits take sub-steps instead.
 
 use crate::artificial_viscosity::coefficients;
 use crate::config::RunConfig;
@@ -62,7 +64,7 @@ impl StepLimit {
 }
 
 /// The step the criteria allow.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq)]
 pub(crate) struct Choice {
     pub dt: f64,
     pub limit: StepLimit,
@@ -72,21 +74,46 @@ pub(crate) struct Choice {
     pub courant_min: f64,
     /// Mean number of neighbours.
     pub neighbours_mean: f64,
+    /// Under local time steps ([`crate::local_time_steps`]), the damage step of every
+    /// particle whose cap binds, by index, ascending; `dt` is then the other criteria's.
+    /// Empty otherwise (`dt` includes the cap).
+    pub damage: Vec<(usize, f64)>,
+}
+
+/// The damage cap's step for particle `a`, where it binds: the cap on the change of D^(1/3)
+/// over the larger of the last step's two rates where known (growth at the current strain
+/// switches on and off with the load, so the rate at one end of a step alone can miss the
+/// growth within it); none for a particle within the cap's reach of its own cap
+/// n_act/n_flaws, which it cannot pass in any dt.
+fn damage_step(p: &Particles, cfg: &RunConfig, rates: &Rates, a: usize) -> Option<f64> {
+    let max_change = cfg.max_damage_change?;
+    let r = &rates.particle[a];
+    let growth = rates.damage_rate_bound.get(a).copied().unwrap_or(r.ddamage_cbrt);
+    if growth.is_nan() || growth <= 0.0 {
+        return None;
+    }
+    let n_flaws = p.flaws.of(p.id[a]).len() as u32;
+    let headroom = damage_cap(r.active_flaws, n_flaws) - p.damage_cbrt[a];
+    (headroom > max_change).then(|| max_change / growth)
 }
 
 /// The largest dt the criteria allow for `p` with the rates `rates`; the minimum is taken
 /// in a fixed order (ties to the lowest index), so it is the same for any thread count.
+/// With `local_damage_steps` the damage cap is left out of the minimum and each particle's
+/// damage step returned instead ([`Choice::damage`]).
 pub(crate) fn choose(
     p: &Particles,
     materials: &[Material],
     ranges: &[Range<usize>],
     cfg: &RunConfig,
     rates: &Rates,
+    local_damage_steps: bool,
 ) -> Choice {
     let c = cfg.courant;
     let mut best = (f64::INFINITY, usize::MAX, StepLimit::Courant);
     let mut courant_min = f64::INFINITY;
     let mut neighbours_total = 0u64;
+    let mut damage = Vec::new();
     for (mat, range) in materials.iter().zip(ranges) {
         let rho_floor = mat.eos.reference_density().map(|r| cfg.density_floor * r);
         let u_floor = mat.eos.energy_scale().map(|e| cfg.energy_floor * e);
@@ -132,18 +159,9 @@ pub(crate) fn choose(
                         let ds = intact * equivalent_stress(&r.dstress.to_matrix());
                         consider(rate(s, ds, f), StepLimit::Stress);
                     }
-                    if let Some(max_change) = cfg.max_damage_change {
-                        // A particle within `max_change` of its cap cannot pass it in any dt.
-                        // The larger of the last step's two rates where known: growth at
-                        // the current strain switches on and off with the load, so the rate
-                        // at one end of a step alone can miss the growth within it.
-                        let growth = rates.damage_rate_bound.get(a).copied().unwrap_or(r.ddamage_cbrt);
-                        if growth > 0.0 {
-                            let n_flaws = p.flaws.of(p.id[a]).len() as u32;
-                            let headroom = damage_cap(r.active_flaws, n_flaws) - p.damage_cbrt[a];
-                            if headroom > max_change {
-                                consider(max_change / growth, StepLimit::Damage);
-                            }
+                    if !local_damage_steps {
+                        if let Some(dt) = damage_step(p, cfg, rates, a) {
+                            consider(dt, StepLimit::Damage);
                         }
                     }
                 }
@@ -156,6 +174,15 @@ pub(crate) fn choose(
                     (best, x.1.min(y.1), x.2 + y.2)
                 },
             );
+        if local_damage_steps {
+            let steps: Vec<(usize, f64)> = range
+                .clone()
+                .into_par_iter()
+                .filter(|&a| rates.particle[a].neighbours as usize >= cfg.min_neighbours)
+                .filter_map(|a| damage_step(p, cfg, rates, a).map(|dt| (a, dt)))
+                .collect();
+            damage.extend(steps);
+        }
         if (local.0 .0, local.0 .1) < (best.0, best.1) {
             best = local.0;
         }
@@ -168,6 +195,7 @@ pub(crate) fn choose(
         particle: (best.1 != usize::MAX).then_some(best.1),
         courant_min,
         neighbours_mean: neighbours_total as f64 / p.len().max(1) as f64,
+        damage,
     };
     if let Some(max_dt) = cfg.max_dt {
         if max_dt < choice.dt {

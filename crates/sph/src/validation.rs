@@ -99,6 +99,9 @@ pub(crate) fn validate(
             )));
         }
     }
+    if config.damage_substeps == 0 {
+        return Err(SphError::InvalidSetup("damage_substeps must be at least 1 (1: no sub-steps)".into()));
+    }
     if let Some(ratio) = config.artificial_stress.and_then(|a| a.h_over_dx) {
         if !(ratio > 0.0 && ratio.is_finite()) {
             return Err(SphError::InvalidSetup(format!(

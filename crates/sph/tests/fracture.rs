@@ -310,10 +310,15 @@ fn thin_bar_pulled_at_its_ends() {
 /// max_change/rate; one step later, both rates zero, it limits nothing. The particle is
 /// unloaded between steps through a checkpoint, which keeps the rates the next step starts
 /// from.
+///
+/// The cap is taken globally here (`damage_substeps = 1`), where it is the step itself;
+/// under local time steps the same bound picks the particles that take sub-steps
+/// (`local_time_steps_sub_step_the_particle_the_cap_limits`).
 #[test]
 fn the_damage_cap_bounds_the_larger_of_the_last_steps_two_rates() {
     let max_change = 1e-3;
-    let config = RunConfig { max_damage_change: Some(max_change), ..RunConfig::default() };
+    let config =
+        RunConfig { max_damage_change: Some(max_change), damage_substeps: 1, ..RunConfig::default() };
     let m = fracturing_basalt();
     let e = young_modulus(m.eos.bulk_modulus().unwrap(), m.rheology.cold_shear_modulus());
     let rho0 = m.eos.reference_density().unwrap();
@@ -347,4 +352,45 @@ fn the_damage_cap_bounds_the_larger_of_the_last_steps_two_rates() {
     assert!(bound > 0.0 && (next.dt * bound / max_change - 1.0).abs() < 1e-6);
     let after = sim.step(f64::INFINITY).unwrap();
     assert_ne!(after.limit, sph::StepLimit::Damage, "both rates zero: no damage limit");
+}
+
+/// Under local time steps (the default) the particle the cap limits does not shorten the
+/// step: the step is what the other criteria allow, and the particle with its neighbours takes
+/// n sub-steps of at most its damage step max_change/rate (n = ⌈dt/dt_d⌉; the growth at the
+/// step's predicted end, at least the start's here, can only shorten dt_d).
+#[test]
+fn local_time_steps_sub_step_the_particle_the_cap_limits() {
+    let probe = {
+        let (mut sim, c) = cube_with_flawed_centre_in(&[1e-4, 2e-4, 4e-4], RunConfig::default());
+        let m = fracturing_basalt();
+        let e = young_modulus(m.eos.bulk_modulus().unwrap(), m.rheology.cold_shear_modulus());
+        impose_uniaxial_tension(&mut sim, 2.5e-4 * e);
+        let loaded = sim.rates().unwrap().particle[c].ddamage_cbrt;
+        let free = Simulation::from_checkpoint(sph::Checkpoint {
+            config: RunConfig { max_damage_change: None, ..RunConfig::default() },
+            ..sim.checkpoint()
+        })
+        .unwrap()
+        .step(f64::INFINITY)
+        .unwrap();
+        (loaded, free.dt, free.limit)
+    };
+    let (loaded, dt_free, limit_free) = probe;
+    assert!(loaded > 0.0);
+    // A cap that allows a quarter of the free step at the particle's rate.
+    let max_change = 0.25 * dt_free * loaded;
+    let config = RunConfig { max_damage_change: Some(max_change), ..RunConfig::default() };
+    let m = fracturing_basalt();
+    let e = young_modulus(m.eos.bulk_modulus().unwrap(), m.rheology.cold_shear_modulus());
+    let (mut sim, _) = cube_with_flawed_centre_in(&[1e-4, 2e-4, 4e-4], config);
+    impose_uniaxial_tension(&mut sim, 2.5e-4 * e);
+    let step = sim.step(f64::INFINITY).unwrap();
+    assert_eq!((step.dt, step.limit), (dt_free, limit_free), "the step is the other criteria's");
+    assert!(
+        step.substeps >= 4 && step.substeps <= RunConfig::default().damage_substeps,
+        "{} sub-steps",
+        step.substeps
+    );
+    assert!(step.dt / f64::from(step.substeps) <= max_change / loaded * (1.0 + 1e-12));
+    assert!(step.fine_particles > 1, "the particle's neighbours take its sub-steps: {}", step.fine_particles);
 }

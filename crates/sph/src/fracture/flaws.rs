@@ -62,6 +62,18 @@ impl FlawTable {
     pub fn total(&self) -> usize {
         self.thresholds.len()
     }
+
+    /// The rows of `ids`, in that order, as a table of their own (ids 0, 1, …).
+    pub fn rows(&self, ids: impl Iterator<Item = u32> + Clone) -> Self {
+        let mut offsets = Vec::with_capacity(ids.size_hint().0 + 1);
+        let mut thresholds = Vec::with_capacity(ids.clone().map(|id| self.of(id).len()).sum());
+        offsets.push(0);
+        for id in ids {
+            thresholds.extend_from_slice(self.of(id));
+            offsets.push(thresholds.len() as u32);
+        }
+        Self { offsets, thresholds }
+    }
 }
 
 /// Seeds the flaws of one body of `n` particles of volume `volume` (m³) with Weibull
