@@ -238,7 +238,7 @@ pub struct RunConfig {
     /// whose right-hand side is not local to a particle's neighbours, take the cap globally.
     /// On the seed's quick impact the damaged mass stays within a point of the global cap's
     /// (ARCHITECTURE.md, "Time step"); momentum is kept to the coarse step's truncation error
-    /// (~2e-5 of Σ m|v|) instead of rounding.
+    /// (1e-5 to 5e-5 of Σ m|v| measured) instead of rounding.
     pub damage_substeps: u32,
     /// How many rings of kernel neighbours (r < 2 h_ab) around the particles the damage cap
     /// limits take their sub-steps with them; 2. One ring left the seed's quick impact's
