@@ -217,7 +217,9 @@ pub(crate) fn predicted_growth(
             .filter_map(|a| {
                 let r = &r0.particle[a];
                 let thresholds = p.flaws.of(p.id[a]);
-                let weakest = f64::from(*thresholds.first()?);
+                if thresholds.is_empty() {
+                    return None;
+                }
                 let rho = p.density[a] + r.ddensity * dt;
                 let u = p.energy[a] + r.denergy * dt;
                 let dcbrt = (p.damage_cbrt[a] + r.ddamage_cbrt * dt).clamp(0.0, 1.0);
@@ -227,11 +229,7 @@ pub(crate) fn predicted_growth(
                 let state = YieldState { eos, density: rho, energy: u, damage };
                 let s = rheology.plastic_return(&(p.stress[a] + r.dstress * dt).to_matrix(), &state, mode);
                 let sigma = s * (1.0 - damage) - Matrix3::identity() * damaged_pressure(pressure[0], damage);
-                if principal_value_bound(&sigma) <= weakest * (1.0 - damage) * fc.young_modulus {
-                    return None;
-                }
-                let now =
-                    flaws_at_strain(thresholds, largest_principal_value(&sigma), damage, fc.young_modulus);
+                let now = fc.flaws_active(thresholds, &sigma, damage);
                 let rate = damage_growth_rate(now, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
                 (rate > 0.0).then_some((a, rate, now.max(r.active_flaws)))
             })
@@ -278,6 +276,18 @@ struct FractureConstants {
 }
 
 impl FractureConstants {
+    /// The flaws of `thresholds` active at the strain of the stress `sigma` that acts at
+    /// damage `damage`. None is active below σ_max = ε₁ (1 − D) E, ε₁ the weakest flaw's
+    /// threshold; the closed-form eigenvalue is only needed above its cheap upper bound.
+    fn flaws_active(&self, thresholds: &[f32], sigma: &Matrix3<f64>, damage: f64) -> u32 {
+        let weakest = thresholds.first().map(|&t| f64::from(t) * (1.0 - damage) * self.young_modulus);
+        if weakest.is_some_and(|needed| principal_value_bound(sigma) > needed) {
+            flaws_at_strain(thresholds, largest_principal_value(sigma), damage, self.young_modulus)
+        } else {
+            0
+        }
+    }
+
     fn of(mat: &Material) -> Option<Self> {
         match mat.fracture {
             Fracture::None => None,
@@ -328,15 +338,7 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
             let mut damage_rate = 0.0;
             if let Some(fc) = fracture {
                 let thresholds = p.flaws.of(p.id[a]);
-                // No flaw is active at the current strain below σ_max = ε₁ (1 − D) E, ε₁ the
-                // weakest flaw's threshold; the closed-form eigenvalue is only needed above
-                // its cheap upper bound.
-                let weakest = thresholds.first().map(|&t| f64::from(t) * (1.0 - damage) * fc.young_modulus);
-                let now = if weakest.is_some_and(|needed| principal_value_bound(&sigma) > needed) {
-                    flaws_at_strain(thresholds, largest_principal_value(&sigma), damage, fc.young_modulus)
-                } else {
-                    0
-                };
+                let now = fc.flaws_active(thresholds, &sigma, damage);
                 active = active.max(now);
                 damage_rate = damage_growth_rate(now, fc.bulk_modulus, fc.shear_modulus, rho, p.h[a]);
                 if let Some(step) = damage_step {
