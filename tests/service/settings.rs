@@ -63,6 +63,14 @@ async fn a_corrupt_database_is_refused_at_start_and_a_sound_one_reports_it_takes
         "{health}"
     );
     assert!(server.terminate(std::time::Duration::from_secs(10)).success());
+    // The writes may still sit in the write-ahead log (under the load of the whole suite the
+    // main file was once a single page after the server stopped): fold them into the file,
+    // so that the pages corrupted below hold the data.
+    let pool = sqlx::SqlitePool::connect_with(sqlx::sqlite::SqliteConnectOptions::new().filename(&db))
+        .await
+        .unwrap();
+    sqlx::query("PRAGMA wal_checkpoint(TRUNCATE)").execute(&pool).await.unwrap();
+    pool.close().await;
     // Overwrite the middle of the file (past the header page) with garbage.
     let mut bytes = std::fs::read(&db).unwrap();
     assert!(bytes.len() > 4 * 4096, "the database has several pages ({} bytes)", bytes.len());
