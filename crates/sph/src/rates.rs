@@ -354,9 +354,8 @@ fn pass_one(p: &Particles, ctx: &Context) -> PassOne {
             let signal_speed =
                 (sound_speed[a].powi(2) + 4.0 * shear_modulus * (1.0 - damage) / (3.0 * rho)).sqrt();
             let (av_alpha, av_beta) = coefficients(&p.av_alpha, cfg, a);
-            let (x, v) = (p.pos[a], p.vel[a]);
+            let v = p.vel[a];
             let partner = Partner {
-                pos: [x.x, x.y, x.z],
                 h: p.h[a],
                 vel: [v.x, v.y, v.z],
                 mass: p.mass[a],
@@ -520,7 +519,7 @@ impl PairPass<'_> {
                 let mut count = 0usize;
                 for b in self.candidates.neighbours(a) {
                     let nb = &partners[b as usize];
-                    let x = self.domain.separation(&Vector3::from(me.pos), &Vector3::from(nb.pos));
+                    let x = self.domain.separation(&self.p.pos[a], &self.p.pos[b as usize]);
                     let h = 0.5 * (me.h + nb.h);
                     let r2 = x.norm_squared();
                     if r2 < 4.0 * h * h {
@@ -567,23 +566,25 @@ impl PairPass<'_> {
     ) -> Sums {
         let me = &self.one.partners[a];
         let ha = me.h;
-        let [xa, ya, za] = me.pos;
+        let xa_vec = self.p.pos[a];
+        let [xa, ya, za] = [xa_vec.x, xa_vec.y, xa_vec.z];
         let continuity = Continuity { volumes: self.continuity_by_volumes[self.p.material[a] as usize] };
         let mut sums = LaneSums::default();
         let mut count = 0;
         let mut next = Staged { a, b: [a; LANES], x: [F64s::ZERO; 3], r2: F64s::ZERO };
         let mut n = 0;
+        let (pos, h) = (&self.p.pos, &self.p.h);
         for b in self.candidates.neighbours(a) {
             let b = b as usize;
-            let nb = &self.one.partners[b];
+            let xb = pos[b];
             let [dx, dy, dz] = if self.open {
-                [xa - nb.pos[0], ya - nb.pos[1], za - nb.pos[2]]
+                [xa - xb.x, ya - xb.y, za - xb.z]
             } else {
-                let d = self.domain.separation(&Vector3::from(me.pos), &Vector3::from(nb.pos));
+                let d = self.domain.separation(&xa_vec, &xb);
                 [d.x, d.y, d.z]
             };
             let r2 = dx * dx + dy * dy + dz * dz;
-            let h_ab = 0.5 * (ha + nb.h);
+            let h_ab = 0.5 * (ha + h[b]);
             // Staged in the next free lane always, kept (the lane taken) only if the pair
             // interacts: no branch on the pair rule.
             next.b[n] = b;

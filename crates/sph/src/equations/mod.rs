@@ -29,12 +29,13 @@ pub mod xsph;
 use crate::lanes::{F64s, LANES};
 use std::ops::Mul;
 
-/// What a particle's partners read of it in the pair pass, packed in one record (152 bytes)
-/// so that a neighbour costs a few cache lines rather than one per field; what the pair rule
-/// reads comes first.
+/// What a particle's partners read of it in the pair pass, packed in one record (128 bytes)
+/// so that an interacting neighbour costs two or three cache lines rather than one per field
+/// (aligning the records to lines measured no faster, and the aligned allocation raised the
+/// matched benchmark's peak memory by a quarter). The pair rule reads the positions and h from the particles' own
+/// arrays: a candidate the rule rejects touches 32 bytes of them, not its record.
 #[derive(Clone, Copy)]
 pub struct Partner {
-    pub pos: [f64; 3],
     pub h: f64,
     pub vel: [f64; 3],
     pub mass: f64,
