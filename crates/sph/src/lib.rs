@@ -28,6 +28,7 @@ pub mod simulation;
 pub mod symmetric;
 pub mod time_step;
 mod validation;
+mod verlet;
 
 pub use config::{
     ArtificialStress, AvSoundSpeed, ContinuityForm, MomentumForm, RunConfig, SelfGravity, Summation,

@@ -77,13 +77,16 @@ pub(crate) struct Region {
     /// The set's flaws, by position in the set (the set's particles carry their position as
     /// id).
     pub flaws: FlawTable,
+    /// By global index, the particle's position in the set, or `u32::MAX` outside it.
+    pub local: Vec<u32>,
 }
 
 impl Region {
     /// The region of the seeds `seeds` on the Verlet list `list` of the particles `p` with
     /// `materials` materials in `domain`: the seeds and `rings` rings of kernel neighbours
     /// around them are fine, their other candidates the set's ring. `scratch` is space for
-    /// one mark a particle, kept by the caller for its allocation.
+    /// one mark a particle (the caller's, for its allocation), which becomes
+    /// [`Region::local`].
     pub fn new(
         seeds: &[usize],
         rings: usize,
@@ -91,12 +94,12 @@ impl Region {
         list: &NeighbourList,
         materials: usize,
         domain: &Domain,
-        scratch: &mut Vec<u32>,
+        scratch: Vec<u32>,
     ) -> Self {
         const NONE: u32 = u32::MAX;
         const FINE: u32 = u32::MAX - 1;
         const RING: u32 = u32::MAX - 2;
-        let mark = scratch;
+        let mut mark = scratch;
         mark.clear();
         mark.resize(p.len(), NONE);
         let mut fine = seeds.to_vec();
@@ -136,15 +139,12 @@ impl Region {
             members.iter().enumerate().filter(|&(i, _)| is_fine[i]).map(|(i, &g)| (i, g)).unzip();
         let (ring_local, ring): (Vec<usize>, Vec<usize>) =
             members.iter().enumerate().filter(|&(i, _)| !is_fine[i]).map(|(i, &g)| (i, g)).unzip();
-        let rows = (0..members.len())
-            .map(|i| {
-                if is_fine[i] {
-                    list.neighbours(members[i]).map(|b| mark[b as usize]).collect()
-                } else {
-                    Vec::new()
-                }
-            })
-            .collect();
+        let entries = fine.iter().map(|&g| list.row_len(g)).sum();
+        let set_list = NeighbourList::from_row_fn(members.len(), entries, |i, row| {
+            if is_fine[i] {
+                row.extend(list.neighbours(members[i]).map(|b| mark[b as usize]));
+            }
+        });
         let mut ranges = vec![0..0; materials];
         for (m, range) in ranges.iter_mut().enumerate() {
             let start = members.partition_point(|&g| (p.material[g] as usize) < m);
@@ -163,9 +163,10 @@ impl Region {
             ring_local,
             ring,
             is_fine,
-            list: NeighbourList::from_rows(rows),
+            list: set_list,
             ranges,
             flaws,
+            local: mark,
         }
     }
 

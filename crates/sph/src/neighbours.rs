@@ -408,16 +408,33 @@ impl NeighbourList {
     }
 
     pub(crate) fn from_rows(rows: Vec<Vec<u32>>) -> Self {
-        let mut data = Vec::new();
-        let at = rows
-            .iter()
-            .map(|r| {
+        let entries = rows.iter().map(Vec::len).sum();
+        Self::from_row_fn(rows.len(), entries, |a, row| row.extend_from_slice(&rows[a]))
+    }
+
+    /// The list of `n` rows, row a (strictly ascending) written by `row(a, buffer)` into an
+    /// empty buffer, encoded as it is written: no row is held beyond its own encoding. With
+    /// `entries` the number of entries (escapes aside, the encoding's length) the encoding
+    /// is allocated once, at its size.
+    pub(crate) fn from_row_fn(n: usize, entries: usize, mut row: impl FnMut(usize, &mut Vec<u32>)) -> Self {
+        let mut data = Vec::with_capacity(entries);
+        let mut buffer = Vec::new();
+        let at = (0..n)
+            .map(|a| {
+                buffer.clear();
+                row(a, &mut buffer);
                 let start = block_offset(data.len());
-                encode_row(r, &mut data);
+                encode_row(&buffer, &mut data);
                 [0, start, block_offset(data.len())]
             })
             .collect();
+        data.shrink_to_fit();
         Self { blocks: vec![data], at }
+    }
+
+    /// The length of particle a's row.
+    pub(crate) fn row_len(&self, a: usize) -> usize {
+        self.neighbours(a).count()
     }
 }
 

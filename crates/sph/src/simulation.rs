@@ -16,6 +16,7 @@ use crate::rheology::YieldState;
 use crate::symmetric::Symmetric;
 use crate::time_step;
 use crate::validation::{check_finite, validate};
+use crate::verlet::VerletList;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -131,13 +132,6 @@ pub struct Simulation {
     /// The bodies whose particles keep their velocity ([`Simulation::with_held_bodies`]),
     /// ascending; empty in most runs.
     held_bodies: Vec<u32>,
-}
-
-/// A neighbour list out to 2 h_ab (1 + skin), with the state it was built at.
-struct VerletList {
-    list: NeighbourList,
-    pos: Vec<nalgebra::Vector3<f64>>,
-    h: Vec<f64>,
 }
 
 impl Simulation {
@@ -386,22 +380,14 @@ impl Simulation {
         Ok(grid.neighbour_list())
     }
 
-    /// Keeps the Verlet list if it still holds every pair of the current state, else builds
-    /// a new one. A pair (a, b) closes in by at most |Δ_a − Δ_b| ≤ |Δ_a − u| + |Δ_b − u| ≤ 2R
-    /// since the list was built, Δ the displacements, for any u and R = max |Δ − u|: with
-    /// u = 0, R is the largest displacement; with u the centre of the box that holds every Δ,
-    /// R is at most its half-diagonal, which is smaller where the particles move together
-    /// (two bodies approaching each other: half their relative displacement instead of the
-    /// faster one's). With h_ab grown by at most the factor g, the list (built out to
-    /// 2 h_ab (1 + skin)) suffices while R ≤ h_min (1 + skin − g), h_min its smallest h. Which
-    /// list is used changes no result (rows are in index order and the pair rule is applied
-    /// exactly), only how often one is built.
+    /// Keeps the Verlet list if it still holds every pair of the current state
+    /// ([`VerletList::holds`]), else builds a new one.
     fn refresh_list(&mut self) -> Result<(), SphError> {
         let p = &self.particles;
         let holds = self
             .list
             .as_ref()
-            .is_some_and(|v| moved(&self.domain, v, &p.pos, &p.h, |a| a).within(self.config.neighbour_skin));
+            .is_some_and(|v| v.holds(&self.domain, self.config.neighbour_skin, |a| (p.pos[a], p.h[a])));
         if !holds {
             // The old list goes before the new one is built, so that the two never coexist.
             self.list = None;
@@ -454,38 +440,40 @@ impl Simulation {
         let n_materials = self.materials.len();
         let rings = self.config.damage_substep_rings as usize;
         let list = &self.list.as_ref().expect("refresh_list keeps a list").list;
-        let mut region =
-            Region::new(&seeds, rings, &self.particles, list, n_materials, &self.domain, &mut self.marks);
+        let marks = std::mem::take(&mut self.marks);
+        let mut region = Region::new(&seeds, rings, &self.particles, list, n_materials, &self.domain, marks);
         drop(seeds);
         let mut set = region.gather(&self.particles);
         let mut set_rates = r0.gather_step(&region.members);
-        let mut start = StepStart::default();
-        let mut all_moved = self.moved_since_list();
+        // The global half-step save is idle until the step's own: the sub-steps keep theirs
+        // in its allocation.
+        let mut start = std::mem::take(&mut self.start);
         for j in 1..n {
             let tau = f64::from(j) * delta;
             // The ring starts every sub-step from the step's start: its state at τ is its
             // prediction from there.
             set.copy_from(&region.ring_local, &self.particles, &region.ring);
             renumber(&mut set);
-            while !self.region_list_holds(all_moved, &region, &set, &set_rates, tau, delta) {
+            while !self.region_list_holds(&region, &set, &set_rates, tau, delta) {
                 // The list does not hold the sub-step's predicted state: build it there (the
                 // region's particles predicted, the others at the step's start), and the
                 // ring of the same fine particles anew on it.
-                self.rebuild_list_with(&region, &set, &set_rates, tau, delta)?;
-                all_moved = self.moved_since_list();
-                let k: Vec<usize> = (0..region.fine.len()).collect();
+                let sizes = StepSizes { dt: tau, fine: &region.is_fine, fine_dt: delta };
+                let predicted = Self::region_predicted(&set, &set_rates, sizes);
                 let fine_state = set.gather(&region.fine_local);
                 let fine_rates = set_rates.gather_step(&region.fine_local);
+                let (members, fine) = (std::mem::take(&mut region.members), std::mem::take(&mut region.fine));
+                let marks = std::mem::take(&mut region.local);
+                // The old set goes before the list and the new set are built, so that no two
+                // of them are held at once (the peak of a run's memory).
+                drop(region);
+                drop(set);
+                drop(set_rates);
+                self.rebuild_list_with(&members, predicted)?;
+                drop(members);
+                let k: Vec<usize> = (0..fine.len()).collect();
                 let list = &self.list.as_ref().expect("rebuild_list_with keeps a list").list;
-                region = Region::new(
-                    &region.fine,
-                    0,
-                    &self.particles,
-                    list,
-                    n_materials,
-                    &self.domain,
-                    &mut self.marks,
-                );
+                region = Region::new(&fine, 0, &self.particles, list, n_materials, &self.domain, marks);
                 set = region.gather(&self.particles);
                 set.copy_from(&region.fine_local, &fine_state, &k);
                 renumber(&mut set);
@@ -510,6 +498,8 @@ impl Simulation {
         for (&i, &g) in region.fine_local.iter().zip(&region.fine) {
             set.id[i] = self.particles.id[g];
         }
+        self.start = start;
+        self.marks = std::mem::take(&mut region.local);
         self.particles.copy_from(&region.fine, &set, &region.fine_local);
         r0.copy_step_from(&region.fine, &set_rates, &region.fine_local);
         flags.resize(self.particles.len(), false);
@@ -517,12 +507,6 @@ impl Simulation {
             flags[g] = true;
         }
         Ok(region.fine.len())
-    }
-
-    /// How far every particle moved since the Verlet list was built (none without a list).
-    fn moved_since_list(&self) -> Option<Moved> {
-        let p = &self.particles;
-        self.list.as_ref().map(|v| moved(&self.domain, v, &p.pos, &p.h, |a| a))
     }
 
     /// The region's predicted positions and h of one sub-step (as [`predict`] gives them).
@@ -540,49 +524,47 @@ impl Simulation {
     }
 
     /// Whether the Verlet list holds the sub-step's predicted state: the region's particles
-    /// predicted, the others at the step's start, `all` the motion of every particle at the
-    /// step's start (as [`Simulation::refresh_list`] asks, over both: a particle of the
-    /// region is counted at both places, which only tightens it).
+    /// predicted, the others at the step's start.
     fn region_list_holds(
         &self,
-        all: Option<Moved>,
         region: &Region,
         set: &Particles,
         rates: &Rates,
         tau: f64,
         delta: f64,
     ) -> bool {
-        let (Some(v), Some(all)) = (self.list.as_ref(), all) else { return false };
+        let Some(v) = self.list.as_ref() else { return false };
         let sizes = StepSizes { dt: tau, fine: &region.is_fine, fine_dt: delta };
         let (pos, h) = Self::region_predicted(set, rates, sizes);
-        let mine = moved(&self.domain, v, &pos, &h, |i| region.members[i]);
-        all.merge(mine).within(self.config.neighbour_skin)
+        let p = &self.particles;
+        v.holds(&self.domain, self.config.neighbour_skin, |g| match region.local[g] {
+            u32::MAX => (p.pos[g], p.h[g]),
+            i => (pos[i as usize], h[i as usize]),
+        })
     }
 
-    /// Builds the Verlet list at the sub-step's predicted state (the region's particles
-    /// predicted, the others at the step's start).
+    /// Builds the Verlet list at the sub-step's predicted state: the particles `members` at
+    /// `predicted` (their positions and h, as [`Simulation::region_predicted`] gives them),
+    /// the others at the step's start.
     fn rebuild_list_with(
         &mut self,
-        region: &Region,
-        set: &Particles,
-        rates: &Rates,
-        tau: f64,
-        delta: f64,
+        members: &[usize],
+        predicted: (Vec<Vector3<f64>>, Vec<f64>),
     ) -> Result<(), SphError> {
-        let sizes = StepSizes { dt: tau, fine: &region.is_fine, fine_dt: delta };
-        let (mut pos, h) = Self::region_predicted(set, rates, sizes);
+        let (mut pos, h) = predicted;
         let domain = self.domain;
         pos.iter_mut().for_each(|x| domain.wrap(x));
         let kept: Vec<(Vector3<f64>, f64)> =
-            region.members.iter().map(|&g| (self.particles.pos[g], self.particles.h[g])).collect();
-        for (k, &g) in region.members.iter().enumerate() {
+            members.iter().map(|&g| (self.particles.pos[g], self.particles.h[g])).collect();
+        for (k, &g) in members.iter().enumerate() {
             self.particles.pos[g] = pos[k];
             self.particles.h[g] = h[k];
         }
+        drop((pos, h));
         self.list = None;
         let built = self.candidates();
         let at = (self.particles.pos.clone(), self.particles.h.clone());
-        for (&g, &(x, h)) in region.members.iter().zip(&kept) {
+        for (&g, &(x, h)) in members.iter().zip(&kept) {
             self.particles.pos[g] = x;
             self.particles.h[g] = h;
         }
@@ -776,61 +758,6 @@ impl Simulation {
         }
         Ok((info, seeds))
     }
-}
-
-/// How far particles moved since a Verlet list was built ([`Simulation::refresh_list`]).
-#[derive(Clone, Copy)]
-struct Moved {
-    largest: f64,
-    lo: Vector3<f64>,
-    hi: Vector3<f64>,
-    growth: f64,
-    h_min: f64,
-}
-
-impl Moved {
-    const NONE: Moved = Moved {
-        largest: 0.0,
-        lo: Vector3::new(f64::INFINITY, f64::INFINITY, f64::INFINITY),
-        hi: Vector3::new(f64::NEG_INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY),
-        growth: 0.0,
-        h_min: f64::INFINITY,
-    };
-
-    fn merge(self, y: Moved) -> Moved {
-        Moved {
-            largest: self.largest.max(y.largest),
-            lo: self.lo.inf(&y.lo),
-            hi: self.hi.sup(&y.hi),
-            growth: self.growth.max(y.growth),
-            h_min: self.h_min.min(y.h_min),
-        }
-    }
-
-    /// Whether the list still holds every pair ([`Simulation::refresh_list`] argues it).
-    fn within(self, skin: f64) -> bool {
-        let r = self.largest.min(0.5 * (self.hi - self.lo).norm());
-        r <= self.h_min * (1.0 + skin - self.growth)
-    }
-}
-
-/// The motion since `v` was built of particles at `pos` with `h`, the i-th being the list's
-/// particle `index(i)`.
-fn moved(
-    domain: &Domain,
-    v: &VerletList,
-    pos: &[Vector3<f64>],
-    h: &[f64],
-    index: impl Fn(usize) -> usize + Sync,
-) -> Moved {
-    (0..pos.len())
-        .into_par_iter()
-        .map(|i| {
-            let a = index(i);
-            let d = domain.separation(&pos[i], &v.pos[a]);
-            Moved { largest: d.norm(), lo: d, hi: d, growth: h[i] / v.h[a], h_min: v.h[a] }
-        })
-        .reduce(|| Moved::NONE, Moved::merge)
 }
 
 /// Yield limit, density floor, damage cap, periodic wrap and the finiteness check after a
