@@ -319,16 +319,19 @@ fn wide_particles(h: &[f64], h_max: f64) -> (f64, Vec<u32>) {
 
 /// Neighbour indices of every particle.
 ///
-/// Each row (its indices ascending) is stored as 16-bit gaps, g = b_i − b_{i−1} − 1 with
-/// b_{−1} = −1; a gap that does not fit is the marker [`ESCAPE`] followed by the index itself
-/// in two halves. Particles are in cell order, so a row's indices come in runs of nearby
-/// values: the gaps almost always fit, and the list takes half the bytes of 32-bit indices
-/// (it is the largest array of a run). The rows are kept in the blocks the parallel search
-/// wrote them, in the order it found them, rather than copied into one array in particle
-/// order (the copy held the list twice, the peak of a run's memory).
+/// Each row (its indices ascending) is stored as gaps g = b_i − b_{i−1} − 1 with
+/// b_{−1} = −1, one byte each; a gap that does not fit is the marker [`ESCAPE`] followed by
+/// the gap in two bytes, or where that does not fit either, by [`WIDE_GAP`] and the index
+/// itself in four (all little-endian). Particles are in cell order, so a row's indices come in
+/// runs of nearby values: within one of the runs of three cells a row meets, the gaps fit a
+/// byte, and between the runs two bytes, so the list (the largest array of a run) takes
+/// little more than a byte an entry, against two with 16-bit gaps (ARCHITECTURE.md,
+/// "Memory"). The rows are kept in the blocks the parallel search wrote them, in the order it
+/// found them, rather than copied into one array in particle order (the copy held the list
+/// twice, the peak of a run's memory).
 #[derive(Clone, Debug, Default)]
 pub struct NeighbourList {
-    blocks: Vec<Vec<u16>>,
+    blocks: Vec<Vec<u8>>,
     /// Particle a's row is `blocks[at[a][0]][at[a][1]..at[a][2]]`.
     at: Vec<[u32; 3]>,
 }
@@ -340,19 +343,27 @@ fn block_offset(n: usize) -> u32 {
     u32::try_from(n).expect("a neighbour-list block holds fewer than 2^32 entries")
 }
 
-/// The marker of a gap of 2¹⁶ − 1 or more: the next two values are the index's high and low
-/// halves.
-const ESCAPE: u16 = u16::MAX;
+/// The marker of a gap of 255 or more: the next two bytes are the gap.
+const ESCAPE: u8 = u8::MAX;
+
+/// The two bytes after an [`ESCAPE`] that mark a gap of 2¹⁶ − 1 or more: the next four bytes
+/// are the index.
+const WIDE_GAP: u16 = u16::MAX;
 
 /// Appends the encoding of `row` (strictly ascending) to `out`.
-fn encode_row(row: &[u32], out: &mut Vec<u16>) {
+fn encode_row(row: &[u32], out: &mut Vec<u8>) {
     let mut previous = u32::MAX;
     for &b in row {
         let gap = b.wrapping_sub(previous).wrapping_sub(1);
         if gap < u32::from(ESCAPE) {
-            out.push(gap as u16);
+            out.push(gap as u8);
+        } else if gap < u32::from(WIDE_GAP) {
+            out.push(ESCAPE);
+            out.extend_from_slice(&(gap as u16).to_le_bytes());
         } else {
-            out.extend([ESCAPE, (b >> 16) as u16, b as u16]);
+            out.push(ESCAPE);
+            out.extend_from_slice(&WIDE_GAP.to_le_bytes());
+            out.extend_from_slice(&b.to_le_bytes());
         }
         previous = b;
     }
@@ -361,7 +372,7 @@ fn encode_row(row: &[u32], out: &mut Vec<u16>) {
 /// One particle's neighbours in ascending order, decoded as they are read.
 #[derive(Clone, Debug)]
 pub struct Row<'a> {
-    data: std::slice::Iter<'a, u16>,
+    data: std::slice::Iter<'a, u8>,
     current: u32,
 }
 
@@ -377,13 +388,22 @@ impl Iterator for Row<'_> {
 }
 
 impl Row<'_> {
-    /// The index after an [`ESCAPE`] (rare: kept out of the loop that reads rows).
-    #[cold]
+    /// The index after an [`ESCAPE`] (about one entry in ten: kept out of the loop that
+    /// reads rows).
     #[inline(never)]
     fn escaped(&mut self) -> u32 {
-        let mut half = || u32::from(*self.data.next().expect("an escape is followed by two halves"));
-        let high = half();
-        (high << 16) | half()
+        let mut bytes = [0u8; 4];
+        for byte in &mut bytes[..2] {
+            *byte = *self.data.next().expect("an escape is followed by two bytes");
+        }
+        let gap = u16::from_le_bytes([bytes[0], bytes[1]]);
+        if gap != WIDE_GAP {
+            return self.current.wrapping_add(u32::from(gap) + 1);
+        }
+        for byte in &mut bytes {
+            *byte = *self.data.next().expect("a wide gap is followed by four bytes");
+        }
+        u32::from_le_bytes(bytes)
     }
 }
 
@@ -414,10 +434,10 @@ impl NeighbourList {
 
     /// The list of `n` rows, row a (strictly ascending) written by `row(a, buffer)` into an
     /// empty buffer, encoded as it is written: no row is held beyond its own encoding. With
-    /// `entries` the number of entries (escapes aside, the encoding's length) the encoding
-    /// is allocated once, at its size.
+    /// `entries` the number of entries, the encoding is allocated once for a quarter more
+    /// bytes (its escapes), and fitted to its length at the end.
     pub(crate) fn from_row_fn(n: usize, entries: usize, mut row: impl FnMut(usize, &mut Vec<u32>)) -> Self {
-        let mut data = Vec::with_capacity(entries);
+        let mut data = Vec::with_capacity(entries + entries / 4);
         let mut buffer = Vec::new();
         let at = (0..n)
             .map(|a| {
@@ -519,7 +539,7 @@ impl CellGrid {
             particles: Vec<u32>,
             /// The length of each row's encoding.
             lengths: Vec<u32>,
-            encoded: Vec<u16>,
+            encoded: Vec<u8>,
         }
         // Each piece encodes its rows in its thread's scratch space and keeps an exact-size
         // copy, so that no block holds spare capacity.
@@ -527,7 +547,7 @@ impl CellGrid {
             .into_par_iter()
             .map_init(
                 || (Vec::new(), Vec::new()),
-                |(scratch, row): &mut (Vec<u16>, Vec<u32>), chunk| {
+                |(scratch, row): &mut (Vec<u8>, Vec<u32>), chunk| {
                     let first = chunk * CELLS_PER_CHUNK;
                     let last = (first + CELLS_PER_CHUNK).min(cells);
                     let members = cell_starts[last] - cell_starts[first];
@@ -637,12 +657,14 @@ pub fn brute_force(pos: &[Vector3<f64>], h: &[f64], domain: &Domain) -> Neighbou
 mod tests {
     use super::*;
 
-    /// Rows with gaps that fit 16 bits, gaps that do not (the escape), index 0 and the largest
-    /// indices, and empty rows decode to themselves.
+    /// Rows with gaps that fit a byte, two bytes (the escape) and neither (the wide gap), on
+    /// both sides of each boundary, index 0 and the largest indices, and empty rows decode to
+    /// themselves.
     #[test]
     fn rows_decode_to_the_indices_encoded() {
         let rows = vec![
             vec![0, 1, 2, 65_534, 65_535, 65_536, 131_072, 131_073],
+            vec![253, 508, 764, 1_019, 1_020, 66_555, 132_091, 132_092],
             vec![],
             vec![70_000],
             vec![5, 65_540, 65_541, u32::MAX - 1, u32::MAX],
