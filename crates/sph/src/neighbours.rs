@@ -388,9 +388,8 @@ impl Iterator for Row<'_> {
 }
 
 impl Row<'_> {
-    /// The index after an [`ESCAPE`] (about one entry in ten: kept out of the loop that
-    /// reads rows).
-    #[inline(never)]
+    /// The index after an [`ESCAPE`] (about one entry in ten).
+    #[inline(always)]
     fn escaped(&mut self) -> u32 {
         let mut bytes = [0u8; 4];
         for byte in &mut bytes[..2] {
