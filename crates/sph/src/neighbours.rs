@@ -423,7 +423,7 @@ impl NeighbourList {
 
     /// Number of entries, Σ_a (neighbours of a).
     pub fn entries(&self) -> usize {
-        (0..self.len()).map(|a| self.neighbours(a).count()).sum()
+        (0..self.len()).map(|a| self.row_len(a)).sum()
     }
 
     pub(crate) fn from_rows(rows: Vec<Vec<u32>>) -> Self {
